@@ -1,0 +1,551 @@
+"""Every artefact gustcli reads or writes: kinds, schemas, atomic writes, validated reads.
+
+Three containers:
+
+* :class:`Table` — a :class:`pandas.DataFrame` stored as Parquet (pyarrow), with
+  its kind, units and metadata in the Parquet schema metadata;
+* :class:`Arrays` — a dict of numpy arrays stored as NPZ, written by a
+  deterministic zip writer (fixed timestamps, sorted members) and read with
+  ``allow_pickle=False``; strings are fixed-width unicode arrays;
+* :class:`Blob` — raw bytes (HTML pages, JSON summaries).
+
+Kinds with a registered schema (``modelset``, ``bound``, ``metrics``...) are
+validated on write and on read.  Writes go to a temporary file in the target
+directory and are renamed into place, so a killed run never leaves a
+half-written artefact under the final name.  Heavy imports (numpy, pandas,
+pyarrow) happen inside functions so that the CLI starts fast.
+"""
+
+import hashlib
+import io
+import json
+import os
+import tempfile
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .errors import ArtefactError, GustError, InputError
+
+__all__ = [
+    "Table",
+    "Arrays",
+    "Blob",
+    "SCHEMAS",
+    "EXTENSIONS",
+    "serialize",
+    "deserialize",
+    "write_artefact",
+    "read_artefact",
+    "atomic_write_bytes",
+    "sha256_bytes",
+    "sha256_file",
+    "read_timeseries",
+    "TimeSeriesData",
+]
+
+EXTENSIONS = {"table": "parquet", "arrays": "npz"}
+_ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+_UMASK = os.umask(0o022)
+os.umask(_UMASK)
+
+
+@dataclass
+class Table:
+    """A table artefact (Parquet).
+
+    Parameters
+    ----------
+    frame : pandas.DataFrame
+        Columns of numbers or strings; the index is not stored.
+    kind : str
+        Artefact kind; a registered kind is schema-checked.
+    units : dict of str to str, optional
+        Unit of each column (``{"t": "s", "SG01": "microstrain"}``).
+    meta : dict, optional
+        JSON-serialisable metadata.
+    """
+
+    frame: object
+    kind: str = "table"
+    units: dict = field(default_factory=dict)
+    meta: dict = field(default_factory=dict)
+
+    container = "table"
+
+
+@dataclass
+class Arrays:
+    """An array artefact (NPZ).
+
+    Parameters
+    ----------
+    arrays : dict of str to numpy.ndarray
+        Numeric, boolean or fixed-width unicode arrays; object arrays are refused.
+    kind : str
+        Artefact kind; a registered kind is schema-checked.
+    meta : dict, optional
+        JSON-serialisable metadata (stored as the ``__meta__`` member).
+    """
+
+    arrays: dict
+    kind: str = "arrays"
+    meta: dict = field(default_factory=dict)
+
+    container = "arrays"
+
+    def __getitem__(self, name):
+        return self.arrays[name]
+
+
+@dataclass
+class Blob:
+    """Raw bytes with a file extension (``html``, ``json``, ``csv``, ``svg``)."""
+
+    data: bytes
+    ext: str = "bin"
+    kind: str = "blob"
+
+    container = "blob"
+
+    def json(self):
+        """Decode a JSON blob."""
+        return json.loads(self.data.decode("utf-8"))
+
+
+# --- schemas -----------------------------------------------------------------
+# Array schemas: name -> (ndim, dtype family); dims that must agree share a letter.
+SCHEMAS = {
+    "modelset": {
+        "A": "N,n,n:f", "B": "N,n,m:f", "C": "N,p,n:f", "D": "N,p,m:f", "dt": ":f",
+        "delay": "N,m:i", "u_mean": "N,m:f", "y_mean": "N,p:f", "inputs": "m:U",
+        "outputs": "p:U", "runs": "N:U", "fit": "N,p:f", "nominal": ":i", "outlier": "N:b",
+    },
+    "statespace": {"A": "n,n:f", "B": "n,m:f", "C": "p,n:f", "D": "p,m:f", "dt": ":f"},
+    "bound": {
+        "freq_hz": "F:f", "sigma_max": "N,F:f", "sigma_min": "N,F:f", "l_o": "F:f",
+        "w_num": "k:f", "w_den": "l:f", "w_abs": "F:f",
+    },
+}
+TABLE_SCHEMAS = {
+    "metrics": {"campaign": "str", "case": "str", "metric": "str", "value": "num",
+                "unit": "str", "published": "num"},
+    "timeseries": {"t": "num"},
+}
+
+
+def _check_arrays(kind, arrays, where):
+    import numpy as np
+
+    for name, arr in arrays.items():
+        if not isinstance(arr, np.ndarray):
+            raise ArtefactError(f"member {name!r} is {type(arr).__name__}, expected a numpy array", path=where)
+        if arr.dtype.hasobject:
+            raise ArtefactError(f"member {name!r} is an object array; expected numbers or fixed-width strings",
+                                path=where)
+    schema = SCHEMAS.get(kind)
+    if schema is None:
+        return
+    dims = {}
+    for name, spec in schema.items():
+        if name not in arrays:
+            raise ArtefactError(f"missing array {name!r} required by kind {kind!r}", path=where)
+        shape_spec, family = spec.split(":")
+        letters = [s for s in shape_spec.split(",") if s]
+        arr = arrays[name]
+        if arr.ndim != len(letters):
+            raise ArtefactError(f"array {name!r} has shape {arr.shape}, expected ({shape_spec}) for kind {kind!r}",
+                                path=where)
+        ok = {"f": arr.dtype.kind in "fiu", "i": arr.dtype.kind in "iu", "b": arr.dtype.kind == "b",
+              "U": arr.dtype.kind == "U"}[family]
+        if not ok:
+            raise ArtefactError(f"array {name!r} has dtype {arr.dtype}, expected "
+                                f"{ {'f': 'float', 'i': 'integer', 'b': 'bool', 'U': 'unicode'}[family]}", path=where)
+        for letter, size in zip(letters, arr.shape):
+            if dims.setdefault(letter, size) != size:
+                raise ArtefactError(f"array {name!r} has shape {arr.shape}: dimension {letter!r} is {size}, "
+                                    f"but other arrays give {dims[letter]}", path=where)
+
+
+def _check_table(kind, frame, where):
+    schema = TABLE_SCHEMAS.get(kind)
+    if schema is None:
+        return
+    import pandas as pd
+
+    for col, fam in schema.items():
+        if col not in frame.columns:
+            raise ArtefactError(f"missing column {col!r} required by kind {kind!r}", path=where)
+        if fam == "num" and not pd.api.types.is_numeric_dtype(frame[col]):
+            raise ArtefactError(f"column {col!r} has dtype {frame[col].dtype}, expected numbers", path=where)
+
+
+# --- bytes <-> artefacts ---------------------------------------------------------
+def sha256_bytes(data):
+    """Hex SHA-256 of ``data``."""
+    return hashlib.sha256(data).hexdigest()
+
+
+def sha256_file(path, chunk=1 << 20):
+    """Hex SHA-256 of a file, read in chunks."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(chunk), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _npz_bytes(arrays, meta, kind):
+    import numpy as np
+
+    buf = io.BytesIO()
+    members = dict(arrays)
+    members["__kind__"] = np.array(kind)
+    if meta:
+        members["__meta__"] = np.array(json.dumps(meta, sort_keys=True))
+    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        for name in sorted(members):
+            arr = np.ascontiguousarray(members[name])
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=_ZIP_DATE)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            member = io.BytesIO()
+            np.lib.format.write_array(member, arr, allow_pickle=False)
+            zf.writestr(info, member.getvalue())
+    return buf.getvalue()
+
+
+def _parquet_bytes(table):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    frame = table.frame
+    try:
+        pat = pa.Table.from_pandas(frame, preserve_index=False)
+    except (pa.ArrowInvalid, pa.ArrowTypeError) as exc:
+        raise GustError(f"table of kind {table.kind!r} cannot be stored as Parquet: {exc}") from exc
+    meta = dict(pat.schema.metadata or {})
+    meta[b"gustcli.kind"] = table.kind.encode()
+    meta[b"gustcli.units"] = json.dumps(table.units or {}, sort_keys=True).encode()
+    meta[b"gustcli.meta"] = json.dumps(table.meta or {}, sort_keys=True).encode()
+    pat = pat.replace_schema_metadata(meta)
+    sink = io.BytesIO()
+    pq.write_table(pat, sink, compression="zstd")
+    return sink.getvalue()
+
+
+def serialize(artefact):
+    """Validate and serialise an artefact.
+
+    Returns
+    -------
+    data : bytes
+    ext : str
+        File extension without the dot.
+    """
+    if isinstance(artefact, Table):
+        _check_table(artefact.kind, artefact.frame, f"<{artefact.kind} table>")
+        return _parquet_bytes(artefact), "parquet"
+    if isinstance(artefact, Arrays):
+        _check_arrays(artefact.kind, artefact.arrays, f"<{artefact.kind} arrays>")
+        return _npz_bytes(artefact.arrays, artefact.meta, artefact.kind), "npz"
+    if isinstance(artefact, Blob):
+        if not isinstance(artefact.data, (bytes, bytearray)):
+            raise GustError(f"blob data must be bytes, got {type(artefact.data).__name__}")
+        return bytes(artefact.data), artefact.ext
+    raise GustError(f"a stage returned {type(artefact).__name__}; expected Table, Arrays or Blob")
+
+
+def deserialize(path, ext=None):
+    """Read and validate an artefact file (``.parquet``, ``.npz`` or any blob)."""
+    path = Path(path)
+    ext = ext or path.suffix.lstrip(".")
+    if not path.is_file():
+        raise ArtefactError("file not found", path=path)
+    if ext == "npz":
+        return _read_npz(path)
+    if ext == "parquet":
+        return _read_parquet(path)
+    return Blob(path.read_bytes(), ext)
+
+
+def _read_npz(path):
+    import numpy as np
+
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            arrays = {name: npz[name] for name in npz.files}
+    except ValueError as exc:  # object arrays need pickle: refused
+        raise ArtefactError(f"cannot load without pickle ({exc}); expected plain numeric/string arrays",
+                            path=path) from exc
+    except (zipfile.BadZipFile, OSError, EOFError, KeyError) as exc:
+        raise ArtefactError(f"not a readable NPZ archive ({exc})", path=path) from exc
+    kind = str(arrays.pop("__kind__", "arrays"))
+    meta = json.loads(str(arrays.pop("__meta__"))) if "__meta__" in arrays else {}
+    _check_arrays(kind, arrays, path)
+    return Arrays(arrays, kind=kind, meta=meta)
+
+
+def _read_parquet(path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        pat = pq.read_table(path)
+    except (pa.ArrowInvalid, OSError) as exc:
+        raise ArtefactError(f"not a readable Parquet file ({exc})", path=path) from exc
+    md = pat.schema.metadata or {}
+    kind = md.get(b"gustcli.kind", b"table").decode()
+    units = json.loads(md.get(b"gustcli.units", b"{}"))
+    meta = json.loads(md.get(b"gustcli.meta", b"{}"))
+    frame = pat.to_pandas()
+    _check_table(kind, frame, path)
+    return Table(frame, kind=kind, units=units, meta=meta)
+
+
+def atomic_write_bytes(path, data):
+    """Write ``data`` to ``path`` atomically (temporary file + fsync + rename).
+
+    A failure (ENOSPC, permission...) removes the temporary file and raises a
+    :class:`GustError` naming the path; the final path is never half-written.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        os.fchmod(fd, 0o666 & ~_UMASK)
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except OSError as exc:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise GustError(f"{path}: cannot write ({exc.strerror or exc}); nothing was written") from exc
+    return path
+
+
+def write_artefact(artefact, path):
+    """Serialise and atomically write an artefact; returns its SHA-256."""
+    data, _ = serialize(artefact)
+    atomic_write_bytes(path, data)
+    return sha256_bytes(data)
+
+
+def read_artefact(path):
+    """Read an artefact file, choosing the reader by extension."""
+    return deserialize(path)
+
+
+# --- the identification time-series contract (identify issue) ------------------
+@dataclass
+class TimeSeriesData:
+    """A validated identification data file.
+
+    Attributes
+    ----------
+    path : str
+    t : ndarray, shape (T,)
+        Time [s].
+    u : ndarray, shape (T, m)
+    y : ndarray, shape (T, p)
+    inputs, outputs : list of str
+        Names without the ``u_``/``y_`` prefix.
+    runs : list of str
+        Run labels (``["0"]`` without a ``run`` column).
+    run_slices : list of slice
+        Rows of each run.
+    op_names : list of str
+    op_values : ndarray, shape (N, len(op_names))
+    dt : float
+        Sampling period [s].
+    """
+
+    path: str
+    t: object
+    u: object
+    y: object
+    inputs: list
+    outputs: list
+    runs: list
+    run_slices: list
+    op_names: list
+    op_values: object
+    dt: float
+
+
+def _csv_header(path):
+    with open(path, "rb") as fh:
+        head = fh.read(1 << 16)
+    if not head.strip():
+        raise InputError("file is empty; expected a header line with columns t, u_<name>..., y_<name>...",
+                         path=path)
+    first = head.split(b"\n", 1)[0].decode("utf-8-sig", errors="replace").strip("\r")
+    if "\x00" in first:
+        raise InputError("line 1 holds NUL bytes; expected a text CSV header", path=path)
+    if ";" in first and "," not in first:
+        raise InputError("line 1 is separated by ';'; expected comma-separated columns", path=path)
+    return [c.strip() for c in first.split(",")]
+
+
+def read_timeseries(path, *, max_bytes=2 << 30, min_samples=2):
+    """Read and validate an identification file (CSV or Parquet).
+
+    Contract: column ``t`` [s], uniformly sampled (1e-6 relative tolerance) and
+    increasing within each run; inputs ``u_<name>``, outputs ``y_<name>``;
+    optional ``run`` column splitting experiments; optional ``op_<name>``
+    columns, constant within a run.  Every violation raises
+    :class:`InputError` naming the file, the row or column, and what was
+    expected.
+
+    Parameters
+    ----------
+    path : str or Path
+    max_bytes : int
+        Files larger than this are refused before reading (a sparse multi-GB
+        file is not read into memory blindly).
+    min_samples : int
+        Minimum samples per run.
+
+    Returns
+    -------
+    TimeSeriesData
+    """
+    import numpy as np
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("file not found; expected a CSV or Parquet identification file", path=path)
+    size = path.stat().st_size
+    if size > max_bytes:
+        raise InputError(f"file is {size / 2**30:.1f} GiB; expected at most {max_bytes / 2**30:.1f} GiB "
+                         "(split it into runs or use Parquet)", path=path)
+    is_parquet = path.suffix.lower() in (".parquet", ".pq")
+    if is_parquet:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        try:
+            schema = pq.read_schema(path)
+        except (pa.ArrowInvalid, OSError) as exc:
+            raise InputError(f"not a readable Parquet file ({exc})", path=path) from exc
+        columns = list(schema.names)
+    else:
+        columns = _csv_header(path)
+    seen = set()
+    for i, c in enumerate(columns):
+        if c == "":
+            raise InputError(f"column {i + 1} has an empty name; expected t, u_<name>, y_<name>, run or op_<name>",
+                             path=path, where="header")
+        if c in seen:
+            raise InputError(f"column {c!r} appears twice; expected unique column names", path=path, where="header")
+        seen.add(c)
+    if "t" not in columns:
+        raise InputError("no column 't'; expected a time column 't' in seconds", path=path, where="header")
+    u_cols = [c for c in columns if c.startswith("u_")]
+    y_cols = [c for c in columns if c.startswith("y_")]
+    op_cols = [c for c in columns if c.startswith("op_")]
+    if not u_cols:
+        raise InputError("no input columns; expected at least one 'u_<name>' column", path=path, where="header")
+    if not y_cols:
+        raise InputError("no output columns; expected at least one 'y_<name>' column", path=path, where="header")
+    for c in u_cols + y_cols + op_cols:
+        if len(c) <= 2 or (c.startswith("op_") and len(c) <= 3):
+            raise InputError(f"column {c!r} has no name after its prefix", path=path, where="header")
+    unknown = [c for c in columns if c not in ("t", "run") and c not in u_cols + y_cols + op_cols]
+    if unknown:
+        raise InputError(f"unexpected column {unknown[0]!r}; expected t, u_<name>, y_<name>, run or op_<name>",
+                         path=path, where="header")
+
+    import pandas as pd
+
+    numeric = ["t"] + u_cols + y_cols + op_cols
+    if is_parquet:
+        frame = pd.read_parquet(path)
+    else:
+        try:
+            frame = pd.read_csv(path, dtype={"run": str} if "run" in columns else None,
+                                encoding="utf-8-sig", skipinitialspace=True)
+        except (pd.errors.ParserError, UnicodeDecodeError) as exc:
+            raise InputError(f"cannot parse as CSV ({str(exc).splitlines()[0]})", path=path) from exc
+        frame.columns = [str(c).strip() for c in frame.columns]
+    if len(frame) == 0:
+        raise InputError("no data rows; expected at least one sample", path=path)
+    values = {}
+    for c in numeric:
+        col = pd.to_numeric(frame[c], errors="coerce")
+        bad = col.isna() & frame[c].notna()
+        if bad.any():
+            row = int(np.flatnonzero(bad.to_numpy())[0])
+            raise InputError(f"value {frame[c].iloc[row]!r} is not a number; expected a numeric value",
+                             path=path, where=f"row {row + 2 - is_parquet}, column {c!r}")
+        arr = col.to_numpy(dtype=float)
+        nonfinite = ~np.isfinite(arr)
+        if nonfinite.any():
+            row = int(np.flatnonzero(nonfinite)[0])
+            raise InputError(f"value {arr[row]} is not finite; expected a finite number (no NaN/inf/empty cells)",
+                             path=path, where=f"row {row + 2 - is_parquet}, column {c!r}")
+        values[c] = arr
+    if "run" in frame.columns:
+        labels = frame["run"].astype(str).to_numpy()
+        order, first_rows = [], {}
+        for i, lab in enumerate(labels):
+            if lab not in first_rows:
+                first_rows[lab] = i
+                order.append(lab)
+        runs = order
+        run_rows = [np.flatnonzero(labels == lab) for lab in runs]
+        for lab, rows in zip(runs, run_rows):
+            if rows[-1] - rows[0] + 1 != rows.size:
+                raise InputError(f"run {lab!r} is not contiguous; expected each run's rows together",
+                                 path=path, where=f"row {int(rows[np.flatnonzero(np.diff(rows) > 1)[0] + 1]) + 2}, column 'run'")
+    else:
+        runs = ["0"]
+        run_rows = [np.arange(len(frame))]
+    header_off = 2 - is_parquet
+    dt_ref = None
+    slices = []
+    op_values = np.zeros((len(runs), len(op_cols)))
+    for k, (lab, rows) in enumerate(zip(runs, run_rows)):
+        lo, hi = int(rows[0]), int(rows[-1]) + 1
+        slices.append(slice(lo, hi))
+        tt = values["t"][lo:hi]
+        if tt.size < min_samples:
+            raise InputError(f"run {lab!r} has {tt.size} sample(s); expected at least {min_samples}",
+                             path=path, where=f"row {lo + header_off}")
+        d = np.diff(tt)
+        if np.any(d <= 0):
+            r = lo + int(np.flatnonzero(d <= 0)[0]) + 1
+            raise InputError(f"t = {values['t'][r]!r} does not increase; expected strictly increasing time",
+                             path=path, where=f"row {r + header_off}, column 't'")
+        step = (tt[-1] - tt[0]) / (tt.size - 1)
+        dev = np.abs(d - step) > 1e-6 * step
+        if np.any(dev):
+            r = lo + int(np.flatnonzero(dev)[0]) + 1
+            raise InputError(f"time step {d[r - lo - 1]:.9g} s differs from the run's {step:.9g} s; expected "
+                             "uniform sampling (1e-6 relative)", path=path, where=f"row {r + header_off}, column 't'")
+        if dt_ref is None:
+            dt_ref = step
+        elif abs(step - dt_ref) > 1e-6 * dt_ref:
+            raise InputError(f"run {lab!r} is sampled at {step:.9g} s, the first run at {dt_ref:.9g} s; "
+                             "expected one sampling period", path=path, where=f"row {lo + header_off}, column 't'")
+        for j, c in enumerate(op_cols):
+            v = values[c][lo:hi]
+            if np.any(v != v[0]):
+                r = lo + int(np.flatnonzero(v != v[0])[0])
+                raise InputError(f"operating point changes within run {lab!r} ({v[0]!r} -> {values[c][r]!r}); "
+                                 "expected a constant value per run", path=path, where=f"row {r + header_off}, column {c!r}")
+            op_values[k, j] = v[0]
+        for c in u_cols:
+            v = values[c][lo:hi]
+            if np.ptp(v) == 0:
+                raise InputError(f"input is constant in run {lab!r}; expected an exciting signal (e.g. PRBS)",
+                                 path=path, where=f"column {c!r}")
+    return TimeSeriesData(
+        path=str(path), t=values["t"], u=np.column_stack([values[c] for c in u_cols]),
+        y=np.column_stack([values[c] for c in y_cols]), inputs=[c[2:] for c in u_cols],
+        outputs=[c[2:] for c in y_cols], runs=runs, run_slices=slices,
+        op_names=[c[3:] for c in op_cols], op_values=op_values, dt=float(dt_ref))

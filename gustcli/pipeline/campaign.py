@@ -1,0 +1,245 @@
+"""Read and validate campaign files (``pipelines/NAME.toml``).
+
+A campaign file is data: it is parsed with :mod:`tomllib` and checked key by
+key; it never names Python to import (stages come from the registry) and every
+path it names must resolve inside the project's ``data/`` directory.
+"""
+
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..errors import CampaignError, InputError
+
+__all__ = ["StageDecl", "Campaign", "load_campaign", "list_campaigns", "find_project_root", "resolve_data_path"]
+
+_TOP_KEYS = {"campaign", "published", "stages", "reduced"}
+_CAMPAIGN_KEYS = {"name": str, "title": str, "paper": str, "data_origin": str, "summary": str}
+_STAGE_KEYS = {"uses", "params", "inputs", "foreach", "doc"}
+_ID = re.compile(r"^[a-z][a-z0-9_]*$")
+_REF = re.compile(r"^(?P<stage>[a-z][a-z0-9_]*)\.(?P<output>[a-z][a-z0-9_]*)(?P<gather>\[\*\])?$")
+
+
+@dataclass
+class StageDecl:
+    """One ``[stages.ID]`` table after validation."""
+
+    id: str
+    uses: str
+    params: dict
+    inputs: dict  # name -> ("stage", stage_id, output, gather) | ("data", relpath)
+    foreach: list  # list of row dicts; [] when the stage does not fan out
+    doc: str = ""
+
+
+@dataclass
+class Campaign:
+    """A validated campaign."""
+
+    name: str
+    path: Path
+    root: Path
+    meta: dict
+    published: dict
+    stages: dict  # id -> StageDecl, in declaration order
+    doc: dict = field(default_factory=dict)
+    reduced: bool = False
+
+    @property
+    def title(self):
+        return self.meta.get("title", self.name)
+
+
+def find_project_root(start=None):
+    """The project root: the nearest directory upward holding ``pipelines/``.
+
+    Falls back to the checkout the package was installed from (editable install).
+    """
+    here = Path(start or Path.cwd()).resolve()
+    for d in (here, *here.parents):
+        if (d / "pipelines").is_dir():
+            return d
+    pkg_root = Path(__file__).resolve().parents[2]
+    if (pkg_root / "pipelines").is_dir():
+        return pkg_root
+    raise InputError("no pipelines/ directory here or above; run inside a gustcli project or pass --project DIR",
+                     path=here)
+
+
+def list_campaigns(root):
+    """``[(name, title, path)]`` for every ``pipelines/*.toml`` (unreadable titles shown as errors)."""
+    out = []
+    for p in sorted(Path(root, "pipelines").glob("*.toml")):
+        try:
+            with open(p, "rb") as fh:
+                title = tomllib.load(fh).get("campaign", {}).get("title", "")
+        except (tomllib.TOMLDecodeError, OSError) as exc:
+            title = f"(unreadable: {exc})"
+        out.append((p.stem, str(title), p))
+    return out
+
+
+def resolve_data_path(root, rel, *, where):
+    """Resolve ``data:REL`` strictly inside ``ROOT/data``."""
+    data_dir = (Path(root) / "data").resolve()
+    if not rel or Path(rel).is_absolute():
+        raise CampaignError(f"data path {rel!r} must be relative to the project's data/ directory", path=where[0],
+                            where=where[1])
+    p = (data_dir / rel).resolve()
+    if data_dir != p and data_dir not in p.parents:
+        raise CampaignError(f"data path {rel!r} leaves the project's data/ directory; expected a file under data/",
+                            path=where[0], where=where[1])
+    if not p.is_file():
+        raise CampaignError(f"data file {rel!r} not found under {data_dir}", path=where[0], where=where[1])
+    return p
+
+
+def _check_value(v, path, where):
+    """Parameters must be plain JSON-able TOML values (no dates)."""
+    if isinstance(v, bool) or isinstance(v, (int, str)):
+        return
+    if isinstance(v, float):
+        if v != v or v in (float("inf"), float("-inf")):
+            raise CampaignError("NaN/inf parameter; expected a finite number", path=path, where=where)
+        return
+    if isinstance(v, list):
+        for i, x in enumerate(v):
+            _check_value(x, path, f"{where}[{i}]")
+        return
+    if isinstance(v, dict):
+        for k, x in v.items():
+            _check_value(x, path, f"{where}.{k}")
+        return
+    raise CampaignError(f"value of type {type(v).__name__} not allowed; expected number, string, bool, array or table",
+                        path=path, where=where)
+
+
+def _expect(cond, msg, path, where):
+    if not cond:
+        raise CampaignError(msg, path=path, where=where)
+
+
+def load_campaign(root, name, *, reduced=False):
+    """Load and validate ``ROOT/pipelines/NAME.toml``.
+
+    Parameters
+    ----------
+    root : Path
+        Project root.
+    name : str
+        Campaign name (file stem).
+    reduced : bool
+        Apply the file's ``[reduced]`` overrides (fast configuration for CI).
+
+    Raises
+    ------
+    CampaignError
+        With the file, the key and what was expected.
+    """
+    from .. import stages as _stages  # noqa: F401  (registry is static data)
+    from ..stages.registry import STAGES
+
+    root = Path(root)
+    if not re.fullmatch(r"[A-Za-z0-9_\-]+", name or ""):
+        raise InputError(f"campaign name {name!r} is not a plain name; expected e.g. tdt2025")
+    path = root / "pipelines" / f"{name}.toml"
+    if not path.is_file():
+        known = ", ".join(n for n, _, _ in list_campaigns(root)) or "none"
+        raise InputError(f"unknown campaign {name!r}; known campaigns: {known}", path=path)
+    try:
+        with open(path, "rb") as fh:
+            doc = tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise CampaignError(f"not valid TOML ({exc})", path=path) from exc
+    for k in doc:
+        _expect(k in _TOP_KEYS, f"unknown top-level key; expected one of {sorted(_TOP_KEYS)}", path, k)
+    meta = doc.get("campaign")
+    _expect(isinstance(meta, dict), "missing [campaign] table with name and title", path, "campaign")
+    for k, v in meta.items():
+        _expect(k in _CAMPAIGN_KEYS, f"unknown key; expected one of {sorted(_CAMPAIGN_KEYS)}", path, f"campaign.{k}")
+        _expect(isinstance(v, _CAMPAIGN_KEYS[k]), f"expected a string, got {type(v).__name__}", path, f"campaign.{k}")
+    _expect("title" in meta, "missing key; expected a campaign title", path, "campaign.title")
+    _expect(meta.get("name", name) == name, f"name {meta.get('name')!r} differs from the file name {name!r}",
+            path, "campaign.name")
+    _expect(meta.get("data_origin", "surrogate") in ("surrogate", "measured"),
+            "expected 'surrogate' or 'measured'", path, "campaign.data_origin")
+    published = doc.get("published", {})
+    _expect(isinstance(published, dict), "expected a table", path, "published")
+    _check_value(published, path, "published")
+    stages_doc = doc.get("stages")
+    _expect(isinstance(stages_doc, dict) and stages_doc, "missing [stages.*] tables; expected at least one stage",
+            path, "stages")
+    reduced_doc = doc.get("reduced", {})
+    _expect(isinstance(reduced_doc, dict), "expected a table of stage = { param = value }", path, "reduced")
+
+    stages = {}
+    for sid, sd in stages_doc.items():
+        w = f"stages.{sid}"
+        _expect(_ID.match(sid), "stage ids are lower-case identifiers ([a-z][a-z0-9_]*)", path, w)
+        _expect(isinstance(sd, dict), "expected a table", path, w)
+        for k in sd:
+            _expect(k in _STAGE_KEYS, f"unknown key; expected one of {sorted(_STAGE_KEYS)}", path, f"{w}.{k}")
+        uses = sd.get("uses")
+        _expect(isinstance(uses, str), "missing or non-string 'uses'; expected a registered stage name", path,
+                f"{w}.uses")
+        _expect(uses in STAGES, f"unknown stage {uses!r}; expected one of {', '.join(sorted(STAGES))}", path,
+                f"{w}.uses")
+        params = sd.get("params", {})
+        _expect(isinstance(params, dict), "expected a table", path, f"{w}.params")
+        _check_value(params, path, f"{w}.params")
+        foreach = sd.get("foreach", [])
+        _expect(isinstance(foreach, list) and all(isinstance(r, dict) for r in foreach),
+                "expected an array of tables (one row per instance)", path, f"{w}.foreach")
+        inputs_doc = sd.get("inputs", {})
+        _expect(isinstance(inputs_doc, dict), "expected a table of name = \"stage.output\" | \"data:path\"",
+                path, f"{w}.inputs")
+        inputs = {}
+        for iname, ref in inputs_doc.items():
+            wi = f"{w}.inputs.{iname}"
+            _expect(isinstance(ref, str), "expected a string \"stage.output\", \"stage.output[*]\" or \"data:path\"",
+                    path, wi)
+            if ref.startswith("data:"):
+                resolve_data_path(root, ref[5:], where=(path, wi))
+                inputs[iname] = ("data", ref[5:])
+            else:
+                m = _REF.match(ref)
+                _expect(m, f"reference {ref!r} malformed; expected \"stage.output\", \"stage.output[*]\" or "
+                           "\"data:path\"", path, wi)
+                inputs[iname] = ("stage", m["stage"], m["output"], bool(m["gather"]))
+        red = reduced_doc.get(sid, {})
+        _expect(isinstance(red, dict), "expected a table of parameter overrides", path, f"reduced.{sid}")
+        if reduced and red:
+            red = dict(red)
+            if "foreach" in red:
+                foreach = red.pop("foreach")
+                _expect(isinstance(foreach, list) and all(isinstance(r, dict) for r in foreach),
+                        "expected an array of tables", path, f"reduced.{sid}.foreach")
+            for k in red:
+                _expect(k in params, "overrides a parameter the stage does not declare", path, f"reduced.{sid}.{k}")
+            _check_value(red, path, f"reduced.{sid}")
+            params = {**params, **red}
+        keys0 = None
+        for i, row in enumerate(foreach):
+            _check_value(row, path, f"{w}.foreach[{i}]")
+            _expect(row, "empty row", path, f"{w}.foreach[{i}]")
+            keys0 = keys0 or set(row)
+            _expect(set(row) == keys0, f"row keys {sorted(row)} differ from the first row's {sorted(keys0)}",
+                    path, f"{w}.foreach[{i}]")
+            for k in row:
+                _expect(k not in params, f"fan-out key {k!r} also set in params", path, f"{w}.foreach[{i}].{k}")
+        stages[sid] = StageDecl(sid, uses, params, inputs, list(foreach), str(sd.get("doc", "")))
+    for sid in reduced_doc:
+        _expect(sid in stages, "reduced overrides for a stage that does not exist", path, f"reduced.{sid}")
+    # references: existing stage and declared output
+    for sid, st in stages.items():
+        for iname, ref in st.inputs.items():
+            if ref[0] != "stage":
+                continue
+            wi = f"stages.{sid}.inputs.{iname}"
+            _expect(ref[1] in stages, f"references stage {ref[1]!r}, which this campaign does not declare",
+                    path, wi)
+            outs = STAGES[stages[ref[1]].uses].outputs
+            _expect(ref[2] in outs, f"stage {ref[1]!r} ({stages[ref[1]].uses}) has no output {ref[2]!r}; "
+                                    f"expected one of {', '.join(outs)}", path, wi)
+    return Campaign(name, path, root, meta, published, stages, doc, reduced)

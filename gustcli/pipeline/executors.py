@@ -1,0 +1,202 @@
+"""Run stage instances: in-process, in a local process pool, or on Dask.
+
+All three call :func:`execute_instance` on the same task dictionary, so they
+produce the same bytes.  A task is plain data (picklable, JSON-able): cache
+directory, key, stage name, parameters, resolved inputs and context.
+"""
+
+import importlib
+import os
+import socket
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+from ..errors import GustError, StageError
+
+__all__ = ["execute_instance", "SerialExecutor", "ProcessExecutor", "DaskExecutor", "make_executor"]
+
+
+def _load_inputs(cache, task):
+    from ..artefacts import deserialize
+    from ..stages.base import DataFile, Gathered
+
+    loaded = {}
+    for name, spec in task["inputs"].items():
+        if spec["kind"] == "data":
+            loaded[name] = DataFile(Path(spec["path"]), spec["sha256"])
+        elif spec["kind"] == "one":
+            loaded[name] = deserialize(cache.object_path(spec["sha256"], spec["ext"]), spec["ext"])
+        else:
+            loaded[name] = [Gathered(it["row"], it["instance_id"],
+                                     deserialize(cache.object_path(it["sha256"], it["ext"]), it["ext"]))
+                            for it in spec["items"]]
+    return loaded
+
+
+def execute_instance(task):
+    """Compute one instance (or reuse a concurrent run's result) and return its manifest.
+
+    Holds the key's lock while computing; writes every output object, then the
+    manifest, each atomically — the manifest last, so a killed run leaves no
+    manifest and the next run recomputes.
+    """
+    from ..artefacts import serialize, sha256_bytes
+    from ..stages.base import StageContext
+    from ..stages.registry import get_stage
+    from .cache import Cache
+
+    cache = Cache(task["cache_dir"])
+    key = task["key"]
+    with cache.lock(key):
+        if not task.get("force"):
+            man = cache.load_manifest(key)
+            if man is not None:
+                man["reused"] = True
+                return man
+        spec = get_stage(task["uses"])
+        fn = getattr(importlib.import_module(spec.module), spec.function)
+        inputs = _load_inputs(cache, task)
+        ctx = StageContext(campaign=task["campaign"], published=task["published"], doc=task["doc"],
+                           row=task["row"], instance_id=task["instance_id"], key=key,
+                           manifests=task.get("manifests", []), registry_docs=task.get("registry_docs", {}))
+        started = datetime.now(timezone.utc)
+        t0 = time.perf_counter()
+        try:
+            result = fn(dict(task["params"]), inputs, ctx)
+        except GustError:
+            raise
+        except Exception as exc:  # a bug in a stage: keep the traceback, name the instance
+            raise StageError(f"stage {task['instance_id']} ({task['uses']}) failed: "
+                             f"{type(exc).__name__}: {exc}") from exc
+        wall = time.perf_counter() - t0
+        if not isinstance(result, dict) or set(result) != set(spec.outputs):
+            got = sorted(result) if isinstance(result, dict) else type(result).__name__
+            raise StageError(f"stage {task['uses']} returned {got}; expected outputs {list(spec.outputs)}")
+        outputs = {}
+        for name in spec.outputs:
+            data, ext = serialize(result[name])
+            sha = sha256_bytes(data)
+            cache.put_object(data, sha, ext)
+            outputs[name] = {"sha256": sha, "ext": ext, "bytes": len(data)}
+        from .. import __version__
+
+        man = {
+            "key": key, "instance": task["instance_id"], "stage": task["stage"], "uses": task["uses"],
+            "params": task["params"], "row": task["row"], "code": task["code"],
+            "inputs": {n: (s.get("sha256") if s["kind"] != "all" else [i["sha256"] for i in s["items"]])
+                       for n, s in task["inputs"].items()},
+            "data_files": {n: {"rel": s["rel"], "sha256": s["sha256"]} for n, s in task["inputs"].items()
+                           if s["kind"] == "data"},
+            "outputs": outputs, "wall_s": round(wall, 4), "started": started.isoformat(timespec="seconds"),
+            "host": socket.gethostname(), "pid": os.getpid(), "version": __version__,
+        }
+        cache.write_manifest(man)
+        man["reused"] = False
+        return man
+
+
+class SerialExecutor:
+    """Runs tasks in this process, one at a time."""
+
+    name = "serial"
+
+    def __init__(self, jobs=1):
+        self.jobs = 1
+
+    def submit(self, task):
+        from concurrent.futures import Future
+
+        fut = Future()
+        try:
+            fut.set_result(execute_instance(task))
+        except BaseException as exc:  # noqa: BLE001 — delivered through the future
+            fut.set_exception(exc)
+        return fut
+
+    def wait_any(self, futures):
+        return [f for f in futures if f.done()] or list(futures)[:1]
+
+    def close(self):
+        pass
+
+
+class ProcessExecutor:
+    """A local process pool (``-j N``), spawn context for clean workers."""
+
+    name = "process"
+
+    def __init__(self, jobs):
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        self.jobs = jobs
+        self.pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"))
+
+    def submit(self, task):
+        return self.pool.submit(execute_instance, task)
+
+    def wait_any(self, futures):
+        from concurrent.futures import FIRST_COMPLETED, wait
+
+        done, _ = wait(futures, return_when=FIRST_COMPLETED)
+        return list(done)
+
+    def close(self):
+        self.pool.shutdown(wait=True, cancel_futures=True)
+
+
+class DaskExecutor:
+    """Dask distributed: an existing scheduler (``--scheduler``) or a LocalCluster of ``jobs`` workers.
+
+    Tasks are retried once if a worker dies; a task that still fails raises,
+    so no instance goes silently missing.
+    """
+
+    name = "dask"
+
+    def __init__(self, jobs, scheduler=None):
+        try:
+            from distributed import Client, LocalCluster
+        except ImportError as exc:
+            from ..errors import InputError
+
+            raise InputError("--executor dask needs the optional extra: pip install 'gustcli[dask]'") from exc
+        self.jobs = jobs
+        self.cluster = None
+        if scheduler:
+            self.client = Client(scheduler)
+        else:
+            self.cluster = LocalCluster(n_workers=max(jobs, 1), threads_per_worker=1, processes=True,
+                                        dashboard_address=None, silence_logs=40)
+            self.client = Client(self.cluster)
+
+    def submit(self, task):
+        return self.client.submit(execute_instance, task, key=f"gust-{task['key'][:16]}-{time.time_ns()}",
+                                  pure=False, retries=1)
+
+    def wait_any(self, futures):
+        from distributed import wait
+
+        done, _ = wait(list(futures), return_when="FIRST_COMPLETED")
+        return list(done)
+
+    def close(self):
+        self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+
+def make_executor(kind, jobs=1, scheduler=None):
+    """Executor by name: ``serial`` (default for -j 1), ``process`` (default for -j > 1) or ``dask``."""
+    if kind in (None, "auto"):
+        kind = "process" if jobs > 1 else "serial"
+    if kind == "serial":
+        return SerialExecutor()
+    if kind == "process":
+        return ProcessExecutor(max(jobs, 1))
+    if kind == "dask":
+        return DaskExecutor(max(jobs, 1), scheduler)
+    from ..errors import InputError
+
+    raise InputError(f"unknown executor {kind!r}; expected serial, process or dask")

@@ -1,0 +1,118 @@
+"""Shared pieces of every campaign's report stage.
+
+A campaign's ``report`` stage builds tables, figures and notes from its
+artefacts, then calls :func:`campaign_model` (title, data origin, methods and
+provenance from the context) and :func:`report_outputs` (the three outputs the
+pipeline publishes: ``html``, ``metrics``, ``headline``).
+"""
+
+from datetime import datetime, timezone
+from pathlib import Path
+
+__all__ = ["campaign_model", "report_outputs", "published_headline", "git_commit", "build_toy_report"]
+
+
+def git_commit(start=None):
+    """The checked-out commit of the project (read from .git, no subprocess), or ''."""
+    here = Path(start or Path(__file__)).resolve()
+    for d in (here, *here.parents):
+        g = d / ".git"
+        if g.is_dir():
+            try:
+                head = (g / "HEAD").read_text().strip()
+                if head.startswith("ref: "):
+                    ref = g / head[5:]
+                    if ref.is_file():
+                        return ref.read_text().strip()
+                    packed = g / "packed-refs"
+                    if packed.is_file():
+                        for line in packed.read_text().splitlines():
+                            if line.endswith(" " + head[5:]):
+                                return line.split()[0]
+                    return ""
+                return head
+            except OSError:
+                return ""
+    return ""
+
+
+def _input_files(manifests):
+    """Data files named by any upstream manifest (path relative to data/, hash)."""
+    seen = {}
+    for m in manifests:
+        for name, spec in (m.get("data_files") or {}).items():
+            seen[spec["rel"]] = spec["sha256"]
+    return [{"path": f"data/{k}", "sha256": v} for k, v in sorted(seen.items())]
+
+
+def campaign_model(ctx, *, headline=(), tables=(), figures=(), notes=(), summary=None):
+    """A :class:`~gustcli.report.model.ReportModel` with the campaign's fixed parts filled in."""
+    from .. import __version__
+    from ..report.model import ReportModel, methods_from_campaign, provenance_from_manifests
+
+    prov = provenance_from_manifests(
+        {m["instance"]: m for m in ctx.manifests}, package_version=__version__, git_commit=git_commit(),
+        built_at=datetime.now(timezone.utc).isoformat(timespec="seconds"), input_files=_input_files(ctx.manifests))
+    camp = ctx.campaign
+    return ReportModel(
+        campaign=camp.get("name", ""), title=camp.get("title", ""), paper=camp.get("paper", ""),
+        data_origin=camp.get("data_origin", "surrogate"),
+        summary=camp.get("summary", "") if summary is None else summary,
+        headline=list(headline), tables=list(tables), figures=list(figures), notes=list(notes),
+        methods=methods_from_campaign(ctx.doc, ctx.registry_docs), provenance=prov,
+        metrics_links={"Metrics (Parquet)": "metrics.parquet", "Metrics (CSV)": "metrics.csv"})
+
+
+def published_headline(ctx, metrics):
+    """Headline rows from ``[published].headline`` looked up in a long metrics table.
+
+    Each published row: ``{quantity, case, metric, value, unit, tolerance, tolerance_kind?, source}``.
+    """
+    from ..report.model import HeadlineRow
+
+    rows = []
+    df = metrics
+    for p in ctx.published.get("headline", []):
+        hit = df[(df["case"] == p["case"]) & (df["metric"] == p["metric"])]
+        rep = float(hit["value"].iloc[0]) if len(hit) else None
+        rows.append(HeadlineRow(quantity=p["quantity"], published=p.get("value"), reproduced=rep,
+                                unit=p.get("unit", ""), tolerance=p.get("tolerance"),
+                                tolerance_kind=p.get("tolerance_kind", "abs"), source=p.get("source", "")))
+    return rows
+
+
+def report_outputs(model, metrics):
+    """``{"html", "metrics", "headline"}`` outputs of a report stage."""
+    from ..artefacts import Blob, Table
+    from ..report.metrics import headline_json, validate_metrics
+    from ..report.render import render_report
+
+    metrics = validate_metrics(metrics)
+    return {"html": Blob(render_report(model), "html"), "metrics": Table(metrics, kind="metrics"),
+            "headline": Blob(headline_json(model.headline), "json")}
+
+
+def build_toy_report(params, inputs, ctx):
+    """Report of the demo campaign: headline, a table of RMS per frequency, one time-history figure."""
+    from ..report.figures import time_history
+    from ..report.model import Note, ReportTable
+
+    metrics = inputs["metrics"].frame
+    headline = published_headline(ctx, metrics)
+    cases = list(dict.fromkeys(metrics["case"]))
+    piv = {(c, m): v for c, m, v in zip(metrics["case"], metrics["metric"], metrics["value"])}
+    table = ReportTable(number=1, caption="RMS of the raw and filtered signal per source frequency",
+                        columns=["Frequency", "RMS raw", "RMS filtered", "Reduction (%)"],
+                        rows=[[c, piv[(c, "rms_raw")], piv[(c, "rms_filtered")], piv[(c, "rms_reduction_pct")]]
+                              for c in cases])
+    run = next(g for g in inputs["runs"] if g.row.get("freq_hz") == 1.0)
+    df = run.artefact.frame
+    fig = time_history(df["t"].to_numpy(), {"raw x": df["x"].to_numpy(), "filtered y": df["y"].to_numpy()},
+                       [(float(df["t"].iloc[len(df) // 2]), "midpoint")], number=1,
+                       caption="Raw and low-pass filtered 1 Hz signal", paper_ref="none (toy campaign)",
+                       alt="Two overlapping sinusoids; the filtered one is smaller and lags slightly.",
+                       ylabel="Signal [1]")
+    note = Note("What this campaign is", "A toy pipeline exercising fan-out, gather, the cache and the report. "
+                "Its only published value is analytic; the noise adds a small bias to the RMS reduction.")
+    model = campaign_model(ctx, headline=headline, tables=[table], figures=[fig], notes=[note])
+    return report_outputs(model, metrics)
