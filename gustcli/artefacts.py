@@ -42,6 +42,7 @@ __all__ = [
     "sha256_file",
     "read_timeseries",
     "TimeSeriesData",
+    "timeseries_from_frame",
 ]
 
 EXTENSIONS = {"table": "parquet", "arrays": "npz"}
@@ -435,6 +436,23 @@ def read_timeseries(path, *, max_bytes=2 << 30, min_samples=2):
         columns = list(schema.names)
     else:
         columns = _csv_header(path)
+    _check_columns(columns, path)
+
+    import pandas as pd
+
+    if is_parquet:
+        frame = pd.read_parquet(path)
+    else:
+        try:
+            frame = pd.read_csv(path, dtype={"run": str} if "run" in columns else None,
+                                encoding="utf-8-sig", skipinitialspace=True)
+        except (pd.errors.ParserError, UnicodeDecodeError) as exc:
+            raise InputError(f"cannot parse as CSV ({str(exc).splitlines()[0]})", path=path) from exc
+        frame.columns = [str(c).strip() for c in frame.columns]
+    return timeseries_from_frame(frame, source=path, header_rows=0 if is_parquet else 1, min_samples=min_samples)
+
+
+def _check_columns(columns, path):
     seen = set()
     for i, c in enumerate(columns):
         if c == "":
@@ -460,18 +478,28 @@ def read_timeseries(path, *, max_bytes=2 << 30, min_samples=2):
         raise InputError(f"unexpected column {unknown[0]!r}; expected t, u_<name>, y_<name>, run or op_<name>",
                          path=path, where="header")
 
+    return u_cols, y_cols, op_cols
+
+
+def timeseries_from_frame(frame, *, source, header_rows=1, min_samples=2):
+    """Validate an identification table already in memory (same contract as :func:`read_timeseries`).
+
+    Parameters
+    ----------
+    frame : pandas.DataFrame
+    source : str or Path
+        Named in error messages.
+    header_rows : int
+        Rows before the data in the original file (1 for CSV), so messages give file row numbers.
+    """
+    import numpy as np
     import pandas as pd
 
+    path = source
+    columns = [str(c) for c in frame.columns]
+    u_cols, y_cols, op_cols = _check_columns(columns, path)
+    is_parquet = header_rows == 0
     numeric = ["t"] + u_cols + y_cols + op_cols
-    if is_parquet:
-        frame = pd.read_parquet(path)
-    else:
-        try:
-            frame = pd.read_csv(path, dtype={"run": str} if "run" in columns else None,
-                                encoding="utf-8-sig", skipinitialspace=True)
-        except (pd.errors.ParserError, UnicodeDecodeError) as exc:
-            raise InputError(f"cannot parse as CSV ({str(exc).splitlines()[0]})", path=path) from exc
-        frame.columns = [str(c).strip() for c in frame.columns]
     if len(frame) == 0:
         raise InputError("no data rows; expected at least one sample", path=path)
     values = {}

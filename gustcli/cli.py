@@ -337,8 +337,8 @@ def identify_cmd(state, data_file, output, order, max_delay, holdout, nominal, n
 @click.option("-o", "--output", type=click.Path(dir_okay=False), help="Bound NPZ [default: MODELS with .bound.npz].")
 @click.option("--order", type=click.IntRange(1, 6), default=1, show_default=True, help="Order of the weight w_o.")
 @click.option("--f-min", type=float, default=0.01, show_default=True, help="Lowest grid frequency [Hz].")
-@click.option("--points", type=click.IntRange(50, 20000), default=800, show_default=True,
-              help="Log-spaced grid points to Nyquist.")
+@click.option("--points", type=click.IntRange(50, 20000), default=None,
+              help="Log-spaced grid points to Nyquist [default: 100 per decade, refined at resonances].")
 @pass_state
 def bound_cmd(state, models, output, order, f_min, points):
     """Multiplicative output uncertainty of a model set and a fitted weight w_o ≥ l_o.

@@ -23,6 +23,10 @@ STAGES = {
     "toy.report": StageSpec("gustcli.stages.toy", "report", ("html", "metrics", "headline"),
                             ("stages/toy.py", "report"), "Toy report page.",
                             context=("campaign", "published", "doc")),
+    "toy.load": StageSpec("gustcli.stages.toy", "load_table", ("signal",), ("stages/toy.py",),
+                          "Toy loader: a project CSV scaled by a gain."),
+    "toy.sleep": StageSpec("gustcli.stages.toy", "sleep_then_copy", ("filtered",), ("stages/toy.py",),
+                           "Toy stage that sleeps (fault-injection tests)."),
     # --- generic stages usable on plain files (identify / bound issue) ------------------
     "ident.statespace": StageSpec("gustcli.stages.identify", "identify", ("models", "fits"),
                                   ("stages/identify.py", "ident"),

@@ -5,7 +5,7 @@ reduction) → report.  No paper equations; used by the pipeline tests, the
 browser test and the no-op benchmark.
 """
 
-__all__ = ["source", "lowpass", "evaluate", "report"]
+__all__ = ["source", "lowpass", "evaluate", "report", "load_table", "sleep_then_copy"]
 
 
 def source(params, inputs, ctx):
@@ -61,3 +61,29 @@ def report(params, inputs, ctx):
     from . import reporting
 
     return reporting.build_toy_report(params, inputs, ctx)
+
+
+def load_table(params, inputs, ctx):
+    """Read a project CSV (``data:...`` input) into a table artefact, scaled by ``gain``."""
+    import pandas as pd
+
+    from ..artefacts import Table
+    from ..errors import InputError
+
+    path = inputs["table"].path
+    try:
+        df = pd.read_csv(path)
+    except Exception as exc:  # noqa: BLE001
+        raise InputError(f"cannot read CSV ({exc})", path=path) from exc
+    if "x" not in df.columns:
+        raise InputError("no column 'x'; expected columns t, x", path=path, where="header")
+    df["x"] = df["x"] * float(params["gain"])
+    return {"signal": Table(df, kind="timeseries")}
+
+
+def sleep_then_copy(params, inputs, ctx):
+    """Sleep ``sleep_s`` seconds, then pass the signal through (for kill/crash tests)."""
+    import time
+
+    time.sleep(float(params["sleep_s"]))
+    return {"filtered": inputs["signal"]}

@@ -1,0 +1,113 @@
+"""Stage ``bound``: σ envelopes, multiplicative output uncertainty l_o and weight w_o.
+
+Thin adapter over :mod:`gustcli.uncertainty` (crosswind paper eqs. 25–27): a
+``modelset`` in, a ``bound`` NPZ out.
+"""
+
+from ..errors import InputError
+
+__all__ = ["bound_arrays", "bound", "bound_file", "bound_lines"]
+
+
+def bound_arrays(models, *, order=1, f_min=0.01, points=None, points_per_decade=100):
+    """Compute the bound members from a model-set artefact.
+
+    Parameters
+    ----------
+    models : Arrays
+        Kind ``modelset``.
+    order : int
+        Order of w_o (eq. 26 is first order).
+    f_min : float
+        Lowest frequency [Hz].
+    points : int, optional
+        Log-spaced points to Nyquist (default ``points_per_decade`` per decade),
+        refined around lightly damped poles of the set.
+
+    Returns
+    -------
+    arrays : dict
+        ``freq_hz, sigma_max, sigma_min, sigma_max_nominal, sigma_min_nominal, l_o,
+        w_num, w_den, w_abs, bands_above_one, nominal, outlier``.
+    info : dict
+        Weight-fit diagnostics and bands where l_o ≥ 1.
+    """
+    import numpy as np
+
+    from ..ident.freqresp import freqresp_modelset
+    from ..uncertainty.multiplicative import bands_above, frequency_grid, output_uncertainty, sigma_envelopes
+    from ..uncertainty.weights import fit_uncertainty_weight, weight_magnitude
+
+    a = models.arrays
+    if models.kind != "modelset":
+        raise InputError(f"expected a model set (kind 'modelset'), got kind {models.kind!r}")
+    N = a["A"].shape[0]
+    if N < 2:
+        raise InputError(f"the model set has {N} model; a bound needs at least 2 (one run per operating point)")
+    dt = float(a["dt"])
+    freq = frequency_grid(dt, f_min, points, points_per_decade=points_per_decade, A=a["A"])
+    G = freqresp_modelset(a["A"], a["B"], a["C"], a["D"], dt, freq, a["delay"])
+    smax, smin = sigma_envelopes(G)
+    nominal = int(a["nominal"])
+    exclude = np.asarray(a["outlier"], dtype=bool)
+    unc = output_uncertainty(G, nominal, exclude, freq_hz=freq)
+    num, den, info = fit_uncertainty_weight(freq, unc.l_o, order=order, return_info=True)
+    w_abs = weight_magnitude(num, den, freq)
+    bands = bands_above(freq, unc.l_o, 1.0)
+    arrays = {
+        "freq_hz": freq, "sigma_max": smax, "sigma_min": smin, "l_o": unc.l_o, "w_num": np.asarray(num, float),
+        "w_den": np.asarray(den, float), "w_abs": w_abs, "nominal": np.array(nominal),
+        "outlier": exclude, "bands_above_one": np.array(bands, dtype=float).reshape(-1, 2),
+    }
+    info = dict(info)
+    info["bands_above_one"] = bands
+    return arrays, info
+
+
+def bound_lines(arrays, info):
+    """Terminal summary of a bound."""
+    import numpy as np
+
+    from ..uncertainty.weights import first_order_parameters
+
+    l_o, f = arrays["l_o"], arrays["freq_hz"]
+    k = int(np.argmax(l_o))
+    lines = [f"models: {arrays['sigma_max'].shape[0]} ({int(arrays['outlier'].sum())} outlier(s) excluded), "
+             f"nominal index {int(arrays['nominal'])}",
+             f"grid: {f.size} points, {f[0]:.3g}–{f[-1]:.4g} Hz",
+             f"max l_o = {l_o[k]:.3f} at {f[k]:.3g} Hz; max |w_o|/l_o on grid = {info.get('max_ratio', float('nan')):.3g}",
+             f"w_o(s) num = {np.array2string(arrays['w_num'], precision=5)}, den = "
+             f"{np.array2string(arrays['w_den'], precision=5)}"]
+    if arrays["w_num"].size == 2:
+        try:
+            p = first_order_parameters(arrays["w_num"], arrays["w_den"])
+            lines.append("first-order form (eq. 26): " + ", ".join(f"{k}={v:.4g}" for k, v in p.items()))
+        except Exception:  # noqa: BLE001 — the summary is informative only
+            pass
+    if info["bands_above_one"]:
+        bands = ", ".join(f"{lo:.3g}–{hi:.3g} Hz" for lo, hi in info["bands_above_one"])
+        lines.append(f"warning: l_o ≥ 1 in {bands}: there the loop must keep |T| < 1, so feedback cannot "
+                     "reduce the disturbance response in that band")
+    return lines
+
+
+def bound(params, inputs, ctx):
+    """Pipeline stage ``uncertainty.bound``: input ``models`` → output ``bound``."""
+    from ..artefacts import Arrays
+
+    arrays, info = bound_arrays(inputs["models"], order=int(params.get("order", 1)),
+                                f_min=float(params.get("f_min_hz", 0.01)), points=params.get("points"))
+    return {"bound": Arrays(arrays, kind="bound", meta={"max_ratio": float(info.get("max_ratio", 0.0)),
+                                                         "bands_above_one": info["bands_above_one"]})}
+
+
+def bound_file(path, out, *, order=1, f_min=0.01, points=None):
+    """``gustcli bound MODELS.npz``: compute and write the bound NPZ; returns summary lines."""
+    from ..artefacts import Arrays, read_artefact, write_artefact
+
+    models = read_artefact(path)
+    if not hasattr(models, "arrays") or models.kind != "modelset":
+        raise InputError("expected a model-set NPZ written by 'gustcli identify'", path=path)
+    arrays, info = bound_arrays(models, order=order, f_min=f_min, points=points)
+    write_artefact(Arrays(arrays, kind="bound"), out)
+    return bound_lines(arrays, info)

@@ -1,0 +1,37 @@
+"""Shared fixtures: a throw-away project (pipelines/ + data/) and a CLI runner."""
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture
+def project(tmp_path):
+    """A project root with the demo campaign, a data file and an empty cache."""
+    root = tmp_path / "proj"
+    (root / "pipelines").mkdir(parents=True)
+    (root / "data").mkdir()
+    shutil.copy(REPO / "pipelines" / "demo.toml", root / "pipelines" / "demo.toml")
+    (root / "data" / "sig.csv").write_text("t,x\n0,1\n0.1,2\n0.2,3\n")
+    return root
+
+
+def run_cli(root, *args, cache=None, env=None, timeout=600):
+    """Run ``python -m gustcli.cli`` as a user would; returns CompletedProcess."""
+    cmd = [sys.executable, "-m", "gustcli.cli", "--project", str(root)]
+    if cache is not None:
+        cmd += ["--cache-dir", str(cache)]
+    full_env = {**os.environ, **(env or {})}
+    return subprocess.run(cmd + list(args), capture_output=True, text=True, cwd=root, env=full_env,
+                          timeout=timeout)
+
+
+@pytest.fixture
+def cli():
+    return run_cli
