@@ -206,7 +206,7 @@ def _npz_bytes(arrays, meta, kind):
         members["__meta__"] = np.array(json.dumps(meta, sort_keys=True))
     with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as zf:
         for name in sorted(members):
-            arr = np.ascontiguousarray(members[name])
+            arr = np.asarray(members[name])  # (ascontiguousarray would turn 0-d into 1-d)
             info = zipfile.ZipInfo(f"{name}.npy", date_time=_ZIP_DATE)
             info.compress_type = zipfile.ZIP_DEFLATED
             info.external_attr = 0o644 << 16
