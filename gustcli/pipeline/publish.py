@@ -45,7 +45,7 @@ def publish_report(campaign, cache, result, out):
         The report page.
     headline : list of dict
     failed_checks : list of str
-        Headline rows whose verdict is ``fails`` (checks, not comparisons), for ``--strict``.
+        Checks the report stage marked as failed (e.g. a model of the set destabilised), for ``--strict``.
     """
     man = result.manifests[_report_instance(campaign, result)]
     d = Path(out) / campaign.name
@@ -56,7 +56,8 @@ def publish_report(campaign, cache, result, out):
         df = load_metrics(d / "metrics.parquet")
         atomic_write_bytes(d / "metrics.csv", df.to_csv(index=False).encode("utf-8"))
     hsrc = cache.object_path(man["outputs"]["headline"]["sha256"], "json")
-    headline = json.loads(hsrc.read_text("utf-8"))
+    hdoc = json.loads(hsrc.read_text("utf-8"))
+    headline, failed = (hdoc, []) if isinstance(hdoc, list) else (hdoc["rows"], hdoc.get("failed_checks", []))
     build_p = d / "build.json"
     prev = json.loads(build_p.read_text("utf-8")) if build_p.is_file() else None
     if prev is None or prev.get("report_key") != man["key"]:
@@ -75,7 +76,6 @@ def publish_report(campaign, cache, result, out):
                  "changed": changed, "first_build": first, "reduced": campaign.reduced}
         atomic_write_bytes(build_p, json.dumps(build, indent=1).encode("utf-8"))
         atomic_write_bytes(d / "headline.json", json.dumps(headline, indent=1).encode("utf-8"))
-    failed = [r["quantity"] for r in headline if r.get("verdict") == "fails"]
     return page, headline, failed
 
 
@@ -94,7 +94,7 @@ def write_index(out):
         for r in build.get("headline", []):
             rows.append(HeadlineRow(quantity=r["quantity"], published=r.get("published"),
                                     reproduced=r.get("reproduced"), unit=r.get("unit", ""),
-                                    tolerance=r.get("tolerance"), tolerance_kind=r.get("tolerance_kind") or "abs",
+                                    tolerance=r.get("tolerance"), tolerance_kind=r.get("tolerance_kind") or "rel",
                                     source=r.get("source", "")))
         entries.append(IndexEntry(campaign=build["campaign"], title=build.get("title", ""),
                                   href=f"{b.parent.name}/index.html", data_origin=build.get("data_origin", "surrogate"),
@@ -114,7 +114,9 @@ def load_metrics(path):
     if not path.is_file():
         raise InputError("no metrics file; build the report first (gustcli report --campaign NAME)", path=path)
     try:
-        df = pd.read_csv(path) if path.suffix == ".csv" else pd.read_parquet(path)
+        df = (pd.read_csv(path, dtype={"campaign": str, "case": str, "metric": str, "unit": str},
+                          keep_default_na=False, na_values={"value": [""], "published": [""]})
+              if path.suffix == ".csv" else pd.read_parquet(path))
     except Exception as exc:  # noqa: BLE001 — any reader failure is a bad file
         raise InputError(f"cannot read metrics ({exc})", path=path) from exc
     from ..report.metrics import validate_metrics

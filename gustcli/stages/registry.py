@@ -21,7 +21,7 @@ STAGES = {
     "toy.evaluate": StageSpec("gustcli.stages.toy", "evaluate", ("metrics",), ("stages/toy.py",),
                               "Toy evaluation: RMS of each filtered signal and its reduction."),
     "toy.report": StageSpec("gustcli.stages.toy", "report", ("html", "metrics", "headline"),
-                            ("stages/toy.py", "report"), "Toy report page.",
+                            ("stages/toy.py", "stages/reporting.py", "report"), "Toy report page.",
                             context=("campaign", "published", "doc")),
     "toy.load": StageSpec("gustcli.stages.toy", "load_table", ("signal",), ("stages/toy.py",),
                           "Toy loader: a project CSV scaled by a gain."),

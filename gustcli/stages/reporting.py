@@ -66,7 +66,8 @@ def campaign_model(ctx, *, headline=(), tables=(), figures=(), notes=(), summary
 def published_headline(ctx, metrics):
     """Headline rows from ``[published].headline`` looked up in a long metrics table.
 
-    Each published row: ``{quantity, case, metric, value, unit, tolerance, tolerance_kind?, source}``.
+    Each published row: ``{quantity, case, metric, value, unit, tolerance, tolerance_kind ("rel" default | "abs"),
+    source}``.
     """
     from ..report.model import HeadlineRow
 
@@ -77,19 +78,32 @@ def published_headline(ctx, metrics):
         rep = float(hit["value"].iloc[0]) if len(hit) else None
         rows.append(HeadlineRow(quantity=p["quantity"], published=p.get("value"), reproduced=rep,
                                 unit=p.get("unit", ""), tolerance=p.get("tolerance"),
-                                tolerance_kind=p.get("tolerance_kind", "abs"), source=p.get("source", "")))
+                                tolerance_kind=p.get("tolerance_kind", "rel"), source=p.get("source", "")))
     return rows
 
 
-def report_outputs(model, metrics):
-    """``{"html", "metrics", "headline"}`` outputs of a report stage."""
+def report_outputs(model, metrics, failed_checks=()):
+    """``{"html", "metrics", "headline"}`` outputs of a report stage.
+
+    Parameters
+    ----------
+    model : ReportModel
+    metrics : pandas.DataFrame
+        Long format (campaign, case, metric, value, unit, published).
+    failed_checks : sequence of str
+        Checks that failed (e.g. "controller destabilises model 17"); the report
+        must show them too.  ``gustcli report --strict`` exits 3 when any is present.
+    """
+    import json
+
     from ..artefacts import Blob, Table
     from ..report.metrics import headline_json, validate_metrics
     from ..report.render import render_report
 
     metrics = validate_metrics(metrics)
+    head = {"rows": json.loads(headline_json(model.headline)), "failed_checks": list(failed_checks)}
     return {"html": Blob(render_report(model), "html"), "metrics": Table(metrics, kind="metrics"),
-            "headline": Blob(headline_json(model.headline), "json")}
+            "headline": Blob(json.dumps(head, indent=1, allow_nan=False).encode("utf-8"), "json")}
 
 
 def build_toy_report(params, inputs, ctx):

@@ -1,0 +1,672 @@
+"""Report figures: matplotlib plots returned as :class:`~gustcli.report.model.Figure` (SVG).
+
+Every helper draws on a display-less :class:`matplotlib.figure.Figure` inside
+:func:`gustcli.report.style.style_context`, saves it as SVG with text kept as
+text (``svg.fonttype="none"``; matplotlib escapes it) and passes the result
+through :func:`sanitize_svg`.  All label strings are plain text (``$`` does not
+start mathtext).  Time series longer than ``max_points`` are decimated with a
+min/max envelope before plotting and the caption says so.
+
+No file is written; no pyplot is imported.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import re
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from .model import Figure
+from .style import (
+    COLORS,
+    MARKER_COLOR,
+    MUTED_COLOR,
+    NOMINAL_COLOR,
+    OUTLIER_COLOR,
+    abs_axis,
+    db_axis,
+    log_freq_axis,
+    new_figure,
+    plain_text,
+    style_context,
+)
+
+__all__ = [
+    "MAX_POINTS",
+    "sanitize_svg",
+    "svg_from_matplotlib",
+    "from_matplotlib",
+    "decimate_minmax",
+    "decimation_note",
+    "sigma_plot",
+    "bode_magnitude",
+    "time_history",
+    "bar_summary",
+]
+
+#: Default maximum number of plotted points per line of a time history.
+MAX_POINTS = 2000
+
+_SVG_NS = "http://www.w3.org/2000/svg"
+_XLINK_NS = "http://www.w3.org/1999/xlink"
+ET.register_namespace("", _SVG_NS)
+ET.register_namespace("xlink", _XLINK_NS)
+
+# elements never allowed in an embedded SVG (scripts, foreign HTML, external docs, CSS)
+_DROP_TAGS = {
+    "script", "foreignObject", "iframe", "object", "embed", "handler", "listener",
+    "metadata", "style", "a", "animate", "set", "animateTransform", "animateMotion",
+}
+_HREF_ATTRS = {"href", f"{{{_XLINK_NS}}}href"}
+_SAFE_DATA_URI = re.compile(r"^data:image/(png|jpeg);base64,[A-Za-z0-9+/=\s]*$")
+_URL_REF = re.compile(r"url\(\s*['\"]?#([^)'\"\s]+)['\"]?\s*\)")
+_ANY_URL = re.compile(r"url\(", re.I)
+_PT = re.compile(r"^\s*([0-9.]+)\s*(pt|px)?\s*$")
+
+
+def _local(tag: str) -> str:
+    return tag.rsplit("}", 1)[-1] if isinstance(tag, str) else ""
+
+
+def sanitize_svg(
+    svg: str,
+    *,
+    id_prefix: str | None = None,
+    title: str | None = None,
+    responsive: bool = False,
+) -> str:
+    """Make a matplotlib SVG safe to inline in an HTML page.
+
+    Removes the XML prolog, comments, ``<script>``/``<foreignObject>``/
+    ``<style>``/``<metadata>``/animation elements, every ``on*`` attribute, every
+    link that is not a same-document ``#id`` reference (or a base64 PNG/JPEG
+    image), and ``url(...)`` values pointing outside the document.  Text is
+    re-serialised, so ``<``/``&`` in labels stay escaped.
+
+    Parameters
+    ----------
+    svg : str
+        An SVG document.
+    id_prefix : str, optional
+        Prefix added to every ``id`` and to references to it, so several SVGs
+        can share one page without id clashes.
+    title : str, optional
+        Accessible name: sets ``<title>`` and ``aria-label``, ``role="img"``.
+    responsive : bool
+        Replace the fixed width/height by ``width="100%"`` and a
+        ``max-width`` of the natural size.
+
+    Returns
+    -------
+    str
+        The ``<svg ...>...</svg>`` element.
+
+    Raises
+    ------
+    ValueError
+        If *svg* is not a well-formed SVG document or declares entities.
+    """
+    if "<!ENTITY" in svg.upper():
+        raise ValueError("SVG must not declare entities")
+    text = re.sub(r"^\s*<\?xml[^>]*\?>", "", svg)
+    text = re.sub(r"<!DOCTYPE[^>\[]*(\[[^\]]*\])?\s*>", "", text, count=1)
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise ValueError(f"not a well-formed SVG document: {exc}") from None
+    if _local(root.tag) != "svg":
+        raise ValueError(f"root element is <{_local(root.tag)}>, expected <svg>")
+
+    ids: dict[str, str] = {}
+    pre = id_prefix or ""
+
+    def clean(el):
+        for child in list(el):
+            if not isinstance(child.tag, str) or _local(child.tag) in _DROP_TAGS:
+                # keep the text that followed a dropped element
+                el.remove(child)
+                continue
+            clean(child)
+        for name in list(el.attrib):
+            value = el.attrib[name]
+            lname = _local(name).lower()
+            if lname.startswith("on"):
+                del el.attrib[name]
+            elif name in _HREF_ATTRS:
+                v = value.strip()
+                if not (v.startswith("#") or _SAFE_DATA_URI.match(v)):
+                    del el.attrib[name]
+            elif _ANY_URL.search(value):
+                # only same-document url(#id) references survive
+                if len(_ANY_URL.findall(value)) != len(_URL_REF.findall(value)):
+                    del el.attrib[name]
+            elif "javascript:" in value.lower() or "expression(" in value.lower():
+                del el.attrib[name]
+        if "id" in el.attrib:
+            ids[el.attrib["id"]] = pre + el.attrib["id"]
+        # drop indentation-only text for size
+        if el.text is not None and not el.text.strip() and _local(el.tag) != "text":
+            el.text = None
+        if el.tail is not None and not el.tail.strip():
+            el.tail = None
+
+    clean(root)
+
+    if pre:
+        for el in root.iter():
+            if "id" in el.attrib:
+                el.attrib["id"] = ids.get(el.attrib["id"], el.attrib["id"])
+            for name, value in list(el.attrib.items()):
+                if name in _HREF_ATTRS and value.startswith("#"):
+                    el.attrib[name] = "#" + ids.get(value[1:], value[1:])
+                elif "url(" in value:
+                    el.attrib[name] = _URL_REF.sub(
+                        lambda m: f"url(#{ids.get(m.group(1), m.group(1))})", value
+                    )
+
+    if title is not None:
+        for old in [c for c in root if _local(c.tag) == "title"]:
+            root.remove(old)
+        t = ET.Element(f"{{{_SVG_NS}}}title")
+        t.text = str(title)
+        root.insert(0, t)
+        root.set("role", "img")
+        root.set("aria-label", str(title))
+
+    if responsive:
+        m = _PT.match(root.get("width", ""))
+        if m:
+            factor = 4.0 / 3.0 if (m.group(2) or "pt") == "pt" else 1.0
+            root.set("style", f"max-width:{float(m.group(1)) * factor:.0f}px")
+        root.set("width", "100%")
+        root.attrib.pop("height", None)
+
+    return ET.tostring(root, encoding="unicode", short_empty_elements=True)
+
+
+def svg_from_matplotlib(fig) -> str:
+    """Serialise a matplotlib figure to sanitised SVG text.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+
+    Returns
+    -------
+    str
+    """
+    buf = io.BytesIO()
+    with style_context():
+        fig.savefig(buf, format="svg", metadata={"Date": None, "Creator": None})
+    return sanitize_svg(buf.getvalue().decode("utf-8"))
+
+
+def from_matplotlib(fig, *, number: int, caption: str, paper_ref: str = "", alt: str = "") -> Figure:
+    """Wrap a custom matplotlib figure as a report :class:`Figure`.
+
+    Draw it with :func:`gustcli.report.style.new_figure` inside
+    :func:`gustcli.report.style.style_context` to get the shared look.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    number : int
+    caption : str
+    paper_ref : str
+    alt : str
+        Text alternative; defaults to the caption.
+
+    Returns
+    -------
+    Figure
+    """
+    return Figure(number=number, caption=caption, paper_ref=paper_ref,
+                  alt=alt or caption, svg=svg_from_matplotlib(fig))
+
+
+def decimate_minmax(t, y, max_points: int = MAX_POINTS):
+    """Reduce a line to at most *max_points* points, keeping each bucket's min and max.
+
+    Parameters
+    ----------
+    t, y : array_like, shape (n,)
+    max_points : int
+        Upper bound on the returned length (>= 4).
+
+    Returns
+    -------
+    t_out, y_out : numpy.ndarray
+    decimated : bool
+        False when the input already had ``<= max_points`` points.
+    """
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    n = y.shape[0]
+    if t.shape != y.shape:
+        raise ValueError(f"t has shape {t.shape}, y has shape {y.shape}")
+    if n <= max_points:
+        return t, y, False
+    nb = max(2, max_points // 2)
+    k = math.ceil(n / nb)
+    nb = math.ceil(n / k)
+    pad = nb * k - n
+    lo = np.concatenate([np.where(np.isnan(y), np.inf, y), np.full(pad, np.inf)]).reshape(nb, k)
+    hi = np.concatenate([np.where(np.isnan(y), -np.inf, y), np.full(pad, -np.inf)]).reshape(nb, k)
+    base = np.arange(nb) * k
+    idx = np.unique(np.concatenate([base + lo.argmin(axis=1), base + hi.argmax(axis=1)]))
+    idx = idx[idx < n]
+    return t[idx], y[idx], True
+
+
+def decimation_note(n_samples: int, max_points: int = MAX_POINTS) -> str:
+    """Caption sentence stating that a plot was decimated.
+
+    Parameters
+    ----------
+    n_samples : int
+        Longest original series length.
+    max_points : int
+
+    Returns
+    -------
+    str
+    """
+    return (f"Plotted lines are decimated to at most {max_points} points each "
+            f"(min/max envelope of {n_samples} samples); statistics use all samples.")
+
+
+def _mag(values, db: bool):
+    """|values| in dB or absolute; non-positive magnitudes become NaN."""
+    m = np.abs(np.asarray(values))
+    m = m.astype(float)
+    if db:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out = 20.0 * np.log10(m)
+        out[~np.isfinite(out)] = np.nan
+        return out
+    m[m <= 0] = np.nan
+    return m
+
+
+def _freq_range(f) -> str:
+    f = np.asarray(f, dtype=float)
+    return f"{np.nanmin(f):.3g}–{np.nanmax(f):.3g} Hz"
+
+
+def _finish(fig, *, number, caption, paper_ref, alt) -> Figure:
+    try:
+        svg = svg_from_matplotlib(fig)
+    finally:
+        fig.clear()
+    return Figure(number=int(number), caption=str(caption), paper_ref=str(paper_ref),
+                  alt=str(alt or caption), svg=svg)
+
+
+def _as_models(sigma):
+    """Normalise singular values to a list of (k, F) float arrays."""
+    if isinstance(sigma, np.ndarray) and sigma.ndim in (2, 3):
+        arr = sigma if sigma.ndim == 3 else sigma[:, None, :]
+        return [np.asarray(a, dtype=float) for a in arr]
+    out = []
+    for s in sigma:
+        a = np.abs(np.asarray(s))
+        out.append(a[None, :] if a.ndim == 1 else a)
+    return out
+
+
+def sigma_plot(
+    freq_hz,
+    sigma,
+    *,
+    number: int,
+    caption: str,
+    paper_ref: str = "",
+    alt: str = "",
+    nominal=None,
+    outliers=None,
+    labels: Sequence[str] | None = None,
+    db: bool = True,
+    quantity: str = "Singular value",
+    title: str | None = None,
+    figsize=None,
+) -> Figure:
+    """Singular-value plot of a set of models over frequency.
+
+    Parameters
+    ----------
+    freq_hz : array_like, shape (F,)
+    sigma : array_like, shape (N, F) or (N, k, F), or list of (F,)/(k, F) arrays
+        Singular values (absolute) of N models; all k values of a model share a
+        colour, the largest drawn thickest.
+    number, caption, paper_ref, alt
+        See :class:`~gustcli.report.model.Figure`; *alt* is generated if empty.
+    nominal : int or array_like, optional
+        Index of the nominal model in *sigma*, or its own (F,)/(k, F) values;
+        drawn thick in blue.
+    outliers : array_like of bool, shape (N,), optional
+        Models flagged as outliers; drawn dashed in vermillion.
+    labels : sequence of str, optional
+        One label per model: then every model gets its own colour and legend
+        entry (use for a handful of models).
+    db : bool
+        Plot ``20 log10 sigma`` (default) instead of absolute values.
+    quantity : str
+        Y-axis quantity name.
+    title : str, optional
+        Axes title (plain text).
+    figsize : tuple, optional
+
+    Returns
+    -------
+    Figure
+    """
+    f = np.asarray(freq_hz, dtype=float)
+    models = _as_models(sigma)
+    n = len(models)
+    mask = np.zeros(n, bool) if outliers is None else np.asarray(outliers, bool).reshape(-1)
+    if mask.shape[0] != n:
+        raise ValueError(f"outliers has {mask.shape[0]} entries for {n} models")
+    nom_idx = nominal if isinstance(nominal, (int, np.integer)) else None
+    nom_vals = None
+    if nominal is not None and nom_idx is None:
+        nom_vals = _as_models([nominal])[0]
+    elif nom_idx is not None:
+        nom_vals = models[int(nom_idx)]
+
+    with style_context():
+        fig, ax = new_figure(figsize)
+        # draw order: inliers, outliers, nominal on top
+        first = {"in": True, "out": True}
+        for i, s in enumerate(models):
+            if i == nom_idx:
+                continue
+            ys = _mag(s, db)
+            if labels is not None:
+                c = COLORS[i % len(COLORS)]
+                for j, yy in enumerate(ys):
+                    ax.plot(f, yy, color=c, lw=1.2 if j == 0 else 0.7,
+                            ls="--" if mask[i] else "-",
+                            label=plain_text(labels[i]) if j == 0 else None)
+                continue
+            key = "out" if mask[i] else "in"
+            for j, yy in enumerate(ys):
+                lab = None
+                if first[key] and j == 0:
+                    cnt = int(mask.sum()) if mask[i] else int(n - mask.sum() - (nom_idx is not None))
+                    lab = f"outliers (n={cnt})" if mask[i] else f"models (n={cnt})"
+                    first[key] = False
+                if mask[i]:
+                    ax.plot(f, yy, color=OUTLIER_COLOR, lw=1.0, ls="--", label=lab, zorder=3)
+                else:
+                    ax.plot(f, yy, color=MUTED_COLOR, lw=0.8 if j == 0 else 0.5,
+                            alpha=0.8, label=lab, zorder=2)
+        if nom_vals is not None:
+            for j, yy in enumerate(_mag(nom_vals, db)):
+                ax.plot(f, yy, color=NOMINAL_COLOR, lw=2.0 if j == 0 else 1.2,
+                        label="nominal" if j == 0 else None, zorder=4)
+        log_freq_axis(ax)
+        if db:
+            db_axis(ax, quantity)
+        else:
+            abs_axis(ax, quantity)
+        ax.set_xlim(np.nanmin(f), np.nanmax(f))
+        if title:
+            ax.set_title(plain_text(title))
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="best")
+    if not alt:
+        parts = [f"Singular-value plot of {n} model{'s' if n != 1 else ''} over {_freq_range(f)}"]
+        if nom_vals is not None:
+            parts.append("nominal model highlighted")
+        if mask.any():
+            parts.append(f"{int(mask.sum())} outlier(s) dashed")
+        alt = ", ".join(parts) + f", magnitude in {'dB' if db else 'absolute units'}."
+    return _finish(fig, number=number, caption=caption, paper_ref=paper_ref, alt=alt)
+
+
+def bode_magnitude(
+    freq_hz,
+    curves: Mapping,
+    weights: Mapping | None = None,
+    *,
+    number: int,
+    caption: str,
+    paper_ref: str = "",
+    alt: str = "",
+    db: bool = True,
+    quantity: str = "Magnitude",
+    title: str | None = None,
+    figsize=None,
+) -> Figure:
+    """Magnitude plot of frequency responses, with weighting functions dashed.
+
+    Parameters
+    ----------
+    freq_hz : array_like, shape (F,)
+        Common frequency grid.
+    curves : mapping
+        Label -> response (complex or magnitude, shape (F,)); a value may also
+        be a ``(freq_hz, response)`` pair on its own grid.
+    weights : mapping, optional
+        Label -> weight magnitude (e.g. ``1/|W_p|`` bounds), drawn dashed.
+    number, caption, paper_ref, alt
+        See :class:`~gustcli.report.model.Figure`.
+    db : bool
+        dB (default) or absolute magnitude (stated on the axis label).
+    quantity : str
+        Y-axis quantity name.
+    title : str, optional
+    figsize : tuple, optional
+
+    Returns
+    -------
+    Figure
+    """
+    f0 = np.asarray(freq_hz, dtype=float)
+    weights = weights or {}
+
+    def split(v):
+        if isinstance(v, tuple) and len(v) == 2:
+            return np.asarray(v[0], dtype=float), v[1]
+        return f0, v
+
+    with style_context():
+        fig, ax = new_figure(figsize)
+        for i, (label, v) in enumerate(curves.items()):
+            ff, resp = split(v)
+            ax.plot(ff, _mag(resp, db), color=COLORS[i % len(COLORS)], label=plain_text(label))
+        for j, (label, v) in enumerate(weights.items()):
+            ff, resp = split(v)
+            ax.plot(ff, _mag(resp, db), color=COLORS[(len(curves) + j) % len(COLORS)],
+                    ls="--", lw=1.0, label=plain_text(label))
+        log_freq_axis(ax)
+        if db:
+            db_axis(ax, quantity)
+        else:
+            abs_axis(ax, quantity)
+        ax.set_xlim(np.nanmin(f0), np.nanmax(f0))
+        if title:
+            ax.set_title(plain_text(title))
+        if curves or weights:
+            ax.legend(loc="best")
+    if not alt:
+        alt = (f"Magnitude plot over {_freq_range(f0)} of {len(curves)} response(s)"
+               + (f" and {len(weights)} weighting function(s), dashed" if weights else "")
+               + f", in {'dB' if db else 'absolute units'}.")
+    return _finish(fig, number=number, caption=caption, paper_ref=paper_ref, alt=alt)
+
+
+def time_history(
+    t,
+    series: Mapping,
+    markers: Sequence[tuple] | None = None,
+    *,
+    number: int,
+    caption: str,
+    paper_ref: str = "",
+    alt: str = "",
+    ylabel: str = "",
+    units: Mapping | None = None,
+    stacked: bool = False,
+    xlabel: str = "Time [s]",
+    max_points: int = MAX_POINTS,
+    title: str | None = None,
+    figsize=None,
+) -> Figure:
+    """Time histories with event markers (controller engagement, ramps...).
+
+    Parameters
+    ----------
+    t : array_like, shape (n,)
+        Time in seconds.
+    series : mapping
+        Label -> values (n,).
+    markers : sequence of (float, str), optional
+        ``(time_s, label)`` events drawn as vertical dotted lines.
+    number, caption, paper_ref, alt
+        See :class:`~gustcli.report.model.Figure`.  A decimation sentence is
+        appended to the caption when a line had more than *max_points* samples.
+    ylabel : str
+        Y-axis label when not *stacked* (state the unit).
+    units : mapping, optional
+        Label -> unit, used for the y labels of a *stacked* plot.
+    stacked : bool
+        One axes per series (shared time axis) instead of one axes for all.
+    xlabel : str
+    max_points : int
+        Per-line plotting budget (see :func:`decimate_minmax`).
+    title : str, optional
+    figsize : tuple, optional
+
+    Returns
+    -------
+    Figure
+    """
+    t = np.asarray(t, dtype=float)
+    units = units or {}
+    markers = list(markers or [])
+    n_axes = len(series) if stacked and len(series) > 1 else 1
+    decimated = False
+    with style_context():
+        size = figsize or (8.4, 1.0 + 1.5 * n_axes if n_axes > 1 else 3.4)
+        fig, axes = new_figure(size, nrows=n_axes, sharex=True)
+        axes = list(np.atleast_1d(axes))
+        for i, (label, y) in enumerate(series.items()):
+            ax = axes[i if n_axes > 1 else 0]
+            tt, yy, dec = decimate_minmax(t, np.asarray(y, dtype=float), max_points)
+            decimated |= dec
+            ax.plot(tt, yy, color=COLORS[i % len(COLORS)], lw=0.9, label=plain_text(label))
+            if n_axes > 1:
+                unit = units.get(label, "")
+                ax.set_ylabel(plain_text(f"{label} [{unit}]" if unit else str(label)))
+        if n_axes == 1 and ylabel:
+            axes[0].set_ylabel(plain_text(ylabel))
+        for ts, label in markers:
+            for k, ax in enumerate(axes):
+                ax.axvline(float(ts), color=MARKER_COLOR, ls=":", lw=1.0, zorder=1)
+                if k == 0:
+                    ax.annotate(plain_text(label), xy=(float(ts), 1.0),
+                                xycoords=("data", "axes fraction"), xytext=(3, -2),
+                                textcoords="offset points", ha="left", va="top",
+                                fontsize=7.5, color=MARKER_COLOR)
+        axes[-1].set_xlabel(plain_text(xlabel))
+        if t.size:
+            axes[-1].set_xlim(np.nanmin(t), np.nanmax(t))
+        if title:
+            axes[0].set_title(plain_text(title))
+        if n_axes == 1 and len(series) > 1:
+            # above the axes, clear of the event labels
+            axes[0].legend(loc="lower right", bbox_to_anchor=(1.0, 1.0), ncols=min(4, len(series)),
+                           borderaxespad=0.2)
+    if decimated:
+        head = caption.rstrip()
+        if head and head[-1] not in ".!?":
+            head += "."
+        caption = f"{head} {decimation_note(t.size, max_points)}".lstrip()
+    if not alt:
+        span = f"{np.nanmin(t):.3g}–{np.nanmax(t):.3g} s" if t.size else "an empty time span"
+        names = ", ".join(str(k) for k in series)
+        alt = f"Time history over {span} of {names}"
+        if markers:
+            alt += "; events marked: " + ", ".join(f"{lab} at {float(ts):.3g} s" for ts, lab in markers)
+        alt += "."
+    return _finish(fig, number=number, caption=caption, paper_ref=paper_ref, alt=alt)
+
+
+def bar_summary(
+    categories: Sequence[str],
+    groups: Mapping,
+    *,
+    number: int,
+    caption: str,
+    paper_ref: str = "",
+    alt: str = "",
+    ylabel: str = "",
+    annotate: bool = True,
+    fmt: str = ".1f",
+    title: str | None = None,
+    figsize=None,
+) -> Figure:
+    """Grouped bar chart, e.g. published vs reproduced per controller.
+
+    Parameters
+    ----------
+    categories : sequence of str
+        X-axis categories.
+    groups : mapping
+        Group label -> one value per category (NaN/None: no bar).
+    number, caption, paper_ref, alt
+        See :class:`~gustcli.report.model.Figure`.
+    ylabel : str
+        Y-axis label (state the unit).
+    annotate : bool
+        Print the value above each bar.
+    fmt : str
+        Format spec of the annotations.
+    title : str, optional
+    figsize : tuple, optional
+
+    Returns
+    -------
+    Figure
+    """
+    cats = [str(c) for c in categories]
+    ng = max(1, len(groups))
+    width = 0.8 / ng
+    x = np.arange(len(cats))
+    with style_context(**{"axes.grid.axis": "y", "axes.grid.which": "major"}):
+        fig, ax = new_figure(figsize or (8.4, 3.4))
+        for i, (label, vals) in enumerate(groups.items()):
+            v = np.array([np.nan if a is None else float(a) for a in vals], dtype=float)
+            if v.shape[0] != len(cats):
+                raise ValueError(f"group {label!r} has {v.shape[0]} values for {len(cats)} categories")
+            pos = x - 0.4 + width * (i + 0.5)
+            bars = ax.bar(pos, np.nan_to_num(v), width * 0.92, color=COLORS[i % len(COLORS)],
+                          label=plain_text(label))
+            for b, val in zip(bars, v):
+                if np.isnan(val):
+                    b.set_visible(False)
+                    if annotate:
+                        ax.annotate("n/a", (b.get_x() + b.get_width() / 2, 0.0), xytext=(0, 2),
+                                    textcoords="offset points", ha="center", fontsize=7,
+                                    color=MUTED_COLOR)
+                elif annotate:
+                    ax.annotate(format(val, fmt), (b.get_x() + b.get_width() / 2, val),
+                                xytext=(0, 2 if val >= 0 else -9), textcoords="offset points",
+                                ha="center", fontsize=7)
+        ax.set_xticks(x, [plain_text(c) for c in cats])
+        ax.axhline(0.0, color="#5b6570", lw=0.7)
+        if ylabel:
+            ax.set_ylabel(plain_text(ylabel))
+        if title:
+            ax.set_title(plain_text(title))
+        if groups:
+            ax.legend(loc="best", ncols=min(4, ng))
+        ax.margins(y=0.12)
+    if not alt:
+        alt = f"Grouped bar chart of {', '.join(map(str, groups))} for {', '.join(cats)}."
+    return _finish(fig, number=number, caption=caption, paper_ref=paper_ref, alt=alt)

@@ -1,0 +1,173 @@
+"""Open rendered reports in headless Chromium (Playwright) and check what a reader sees.
+
+Needs a Chromium binary at /usr/bin/chromium (Debian package ``chromium``) or on
+PATH; skipped otherwise.  No network is used: every non-file request is aborted
+and counted as a failure.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+__all__: list[str] = []
+
+
+def find_chromium() -> str | None:
+    """Path of a Chromium binary (``$CHROMIUM``, ``chromium`` on PATH, /usr/bin/chromium)."""
+    for cand in (os.environ.get("CHROMIUM"), shutil.which("chromium"), "/usr/bin/chromium"):
+        if cand and Path(cand).is_file() and os.access(cand, os.X_OK):
+            return cand
+    return None
+
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+SCREENSHOT_DIR = REPO_ROOT / "test-artifacts" / "screenshots"
+
+pytestmark = pytest.mark.browser
+
+CHROMIUM = find_chromium()
+MAX_BYTES = 5 * 1024 * 1024
+MAX_LOAD_S = 2.0
+LAUNCH_ARGS = [
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+]
+
+if CHROMIUM is None:
+    pytest.skip("no Chromium binary (install the Debian package `chromium`: /usr/bin/chromium)",
+                allow_module_level=True)
+sync_api = pytest.importorskip("playwright.sync_api", reason="playwright (python) not installed")
+
+#: measured numbers, printed at the end of the module (pytest -s) for the record
+MEASURED: dict[str, dict] = {}
+
+
+@pytest.fixture(scope="module")
+def context(tmp_path_factory):
+    """A persistent Chromium context with an empty profile and no network."""
+    profile = tmp_path_factory.mktemp("chromium-profile")
+    with sync_api.sync_playwright() as pw:
+        ctx = pw.chromium.launch_persistent_context(
+            str(profile), executable_path=CHROMIUM, headless=True, args=LAUNCH_ARGS,
+            viewport={"width": 1280, "height": 900}, offline=True,
+        )
+        ctx.blocked = []
+
+        def route(r):
+            if r.request.url.startswith("file://"):
+                r.continue_()
+            else:  # anything else would be a network fetch
+                ctx.blocked.append(r.request.url)
+                r.abort()
+
+        ctx.route("**/*", route)
+        try:
+            yield ctx
+        finally:
+            ctx.close()
+    for name, m in MEASURED.items():
+        print(f"\n[browser] {name}: {m['bytes'] / 1024:.0f} KiB, load {m['load_s'] * 1000:.0f} ms",
+              file=sys.stderr)
+
+
+def check_page(context, path: Path, name: str, banner: bool = True) -> dict:
+    """Open *path*, run the reader-facing checks, save a screenshot; return measurements."""
+    size = path.stat().st_size
+    assert size < MAX_BYTES, f"{path} is {size} bytes"
+    page = context.new_page()
+    errors: list[str] = []
+    page.on("console", lambda msg: errors.append(msg.text) if msg.type == "error" else None)
+    page.on("pageerror", lambda exc: errors.append(str(exc)))
+    try:
+        t0 = time.perf_counter()
+        page.goto(path.resolve().as_uri(), wait_until="load")
+        load_s = time.perf_counter() - t0
+        assert errors == [], f"console errors: {errors}"
+        assert context.blocked == [], f"network requests: {context.blocked}"
+
+        # every image/plot is drawn with a non-zero size
+        graphics = page.locator("img, svg:not(svg svg)")
+        for i in range(graphics.count()):
+            box = graphics.nth(i).bounding_box()
+            assert box and box["width"] > 0 and box["height"] > 0, f"graphic {i} has no size: {box}"
+        # every table has a header row
+        tables = page.locator("table")
+        assert tables.count() > 0
+        for i in range(tables.count()):
+            assert tables.nth(i).locator("thead tr th").count() > 0, f"table {i} has no header row"
+        if banner:
+            b = page.locator("#data-origin")
+            assert b.is_visible()
+            box = b.bounding_box()
+            assert box["y"] < 5 and box["height"] > 20, f"banner not at the top: {box}"
+        # no script made it onto the page
+        assert page.locator("script").count() == 0
+
+        SCREENSHOT_DIR.mkdir(parents=True, exist_ok=True)
+        page.screenshot(path=str(SCREENSHOT_DIR / f"{name}.png"), full_page=False)
+    finally:
+        page.close()
+    out = {"bytes": size, "load_s": load_s}
+    MEASURED[name] = out
+    assert load_s < MAX_LOAD_S, f"load took {load_s:.2f} s"
+    return out
+
+
+def test_representative_report(context, tmp_path, representative_model):
+    from gustcli.report.render import render_report
+
+    model = representative_model()
+    path = tmp_path / "index.html"
+    path.write_bytes(render_report(model))
+    check_page(context, path, "report-representative")
+
+
+def test_measured_banner(context, tmp_path, representative_model):
+    from gustcli.report.render import render_report
+
+    model = representative_model()
+    model.data_origin = "measured"
+    model.figures = model.figures[:1]
+    path = tmp_path / "index.html"
+    path.write_bytes(render_report(model))
+    check_page(context, path, "report-measured")
+
+
+def test_index_page(context, tmp_path, representative_model):
+    from gustcli.report.model import IndexEntry
+    from gustcli.report.render import render_index
+
+    model = representative_model()
+    entries = [
+        IndexEntry("demo", model.title, "demo/index.html", "surrogate", model.headline,
+                   "2026-12-14T19:00:00Z", ["headline/SG01 RMS reduction: 69.1 → 69.2 %"]),
+        IndexEntry("tdt2025", "Gust load alleviation, NASA TDT 2025", "tdt2025/index.html",
+                   "measured", model.headline[:2], "2026-12-13T08:00:00Z", []),
+        IndexEntry("new", "A new campaign", "new/index.html", "surrogate", [], "", [], first_build=True),
+    ]
+    path = tmp_path / "index.html"
+    path.write_bytes(render_index(entries, generated_at="2026-12-14T19:00:00Z"))
+    check_page(context, path, "reports-index", banner=False)
+
+
+@pytest.mark.skipif(not (REPO_ROOT / "pipelines" / "demo.toml").is_file() or shutil.which("gustcli") is None,
+                    reason="pipelines/demo.toml or the gustcli CLI is not available yet")
+def test_demo_campaign_via_cli(context, tmp_path):
+    out = tmp_path / "reports"
+    proc = subprocess.run(
+        ["gustcli", "--cache-dir", str(tmp_path / "cache"), "report", "--campaign", "demo", "--out", str(out)],
+        cwd=REPO_ROOT, capture_output=True, text=True, timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    pages = sorted(out.rglob("index.html"))
+    assert pages, f"no index.html under {out}"
+    for p in pages:
+        top = p.parent == out
+        check_page(context, p, "cli-reports-index" if top else f"cli-{p.parent.name}", banner=not top)
