@@ -1,0 +1,170 @@
+"""Benchmark: gustcli identification vs sippy-unipi N4SID and nfoursid.
+
+One seeded 3x3, order-4 data set (two modes at 6 and 23 Hz, zeta = 0.02,
+full feedthrough), dt = 1 ms, 20 000 PRBS samples (hold 3 samples),
+a 7-sample delay on every input and 5 % white output noise (std relative to
+each clean output).  Every tool estimates on the first 70 % and is validated
+on the last 30 %:
+
+* gustcli: :func:`gustcli.ident.api.identify_run` (delays estimated, order 4
+  and order "auto"; plus order 4 without PEM, to show what the refinement buys);
+* sippy-unipi ``system_identification(..., "N4SID", SS_fixed_order=4,
+  SS_f=20, SS_D_required=True)`` and nfoursid ``NFourSID(num_block_rows=20)``
+  with rank 4, both given the true delay (inputs shifted by 7 samples).
+
+Metrics: wall time [s] (best of ``--repeat`` for the fast tools), the maximum
+over 0.1-100 Hz of the relative frequency-response error
+``||G(f) - G0(f)||_2 / ||G0(f)||_2`` (spectral norm, delays included) and the
+mean validation fit [%] (MATLAB ``compare`` NRMSE, zero initial state,
+simulated through the whole run).  Run: ``python benchmarks/bench_identify.py``.
+
+BLAS is pinned to one thread for every tool (``OPENBLAS_NUM_THREADS=1`` unless
+already set): on a shared machine multi-threaded BLAS oversubscribes the cores
+and makes all timings erratic.
+"""
+
+import os
+
+for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+import argparse  # noqa: E402
+import time  # noqa: E402
+
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+import scipy.linalg  # noqa: E402
+import scipy.signal  # noqa: E402
+
+from gustcli.ident.api import identify_run  # noqa: E402
+from gustcli.ident.delay import shift_inputs  # noqa: E402
+from gustcli.ident.freqresp import freqresp_ss  # noqa: E402
+from gustcli.ident.pem import fit_percent  # noqa: E402
+
+__all__ = ["make_truth", "make_dataset", "main"]
+
+DT = 1e-3
+DELAY = np.array([7, 7, 7])
+
+
+def make_truth(seed=1, freqs_hz=(6.0, 23.0), zeta=0.02, dt=DT):
+    """ZOH discretisation of a modal 3x3 system (two lightly damped modes + D).
+
+    Returns
+    -------
+    A, B, C, D : ndarrays, shapes (4, 4), (4, 3), (3, 4), (3, 3)
+    """
+    rng = np.random.default_rng(seed)
+    n, m, p = 2 * len(freqs_hz), 3, 3
+    Ac = np.zeros((n, n))
+    Bc = np.zeros((n, m))
+    Cc = np.zeros((p, n))
+    for i, fi in enumerate(freqs_hz):
+        w = 2 * np.pi * fi
+        Ac[2 * i:2 * i + 2, 2 * i:2 * i + 2] = [[0.0, 1.0], [-w * w, -2 * zeta * w]]
+        Bc[2 * i + 1] = rng.normal(size=m) * w * w
+        Cc[:, 2 * i] = rng.normal(size=p)
+    D = 0.3 * rng.normal(size=(p, m))
+    M = scipy.linalg.expm(np.block([[Ac, Bc], [np.zeros((m, n + m))]]) * dt)  # ZOH
+    return M[:n, :n], M[:n, n:], Cc, D
+
+
+def make_dataset(T=20000, seed=0, noise=0.05, hold=3):
+    """PRBS data set; returns (truth, t, u, y, y_clean)."""
+    A, B, C, D = make_truth()
+    rng = np.random.default_rng(seed)
+    u = np.repeat(rng.choice([-1.0, 1.0], size=(-(-T // hold), 3)), hold, axis=0)[:T]
+    _, yc, _ = scipy.signal.dlsim((A, B, C, D, 1.0), shift_inputs(u, DELAY))
+    y = yc + noise * yc.std(axis=0) * rng.normal(size=yc.shape)
+    return (A, B, C, D), np.arange(T) * DT, u, y, yc
+
+
+def _rel_err(A, B, C, D, delay, G0, f):
+    G = freqresp_ss(A, B, C, D, DT, f, delay)
+    return float(np.max(np.linalg.norm(G - G0, ord=2, axis=(1, 2)) / np.linalg.norm(G0, ord=2, axis=(1, 2))))
+
+
+def _val_fit(A, B, C, D, delay, u, y, n_est, u_mean=0.0, y_mean=0.0):
+    _, yh, _ = scipy.signal.dlsim((A, B, C, D, 1.0), shift_inputs(u - u_mean, delay))
+    return float(np.mean(fit_percent(y[n_est:], yh[n_est:] + y_mean)))
+
+
+def _timed(fn, repeat):
+    best, out = np.inf, None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--skip-nfoursid", action="store_true")
+    args = ap.parse_args(argv)
+
+    (A0, B0, C0, D0), t, u, y, _ = make_dataset()
+    T = y.shape[0]
+    n_est = int(round(T * 0.7))
+    f = np.logspace(-1, 2, 400)
+    G0 = freqresp_ss(A0, B0, C0, D0, DT, f, DELAY)
+    rows = []
+
+    def gust(order, pem=True):
+        wall, mdl = _timed(lambda: identify_run(t, u, y, order=order, max_delay=30, holdout=0.3, pem=pem),
+                           args.repeat)
+        tag = "" if pem else " subspace only"
+        name = f"gustcli{tag} (order={order}, delays est. {[int(d) for d in mdl.delay]})"
+        rows.append({"tool": name, "wall_s": wall,
+                     "max_rel_err": _rel_err(mdl.A, mdl.B, mdl.C, mdl.D, mdl.delay, G0, f),
+                     "val_fit": _val_fit(mdl.A, mdl.B, mdl.C, mdl.D, mdl.delay, u, y, n_est,
+                                         mdl.u_mean, mdl.y_mean)})
+
+    gust(4)
+    gust("auto")
+    gust(4, pem=False)
+
+    ud = shift_inputs(u, DELAY)  # peers get the true delay
+    from sippy_unipi import system_identification
+
+    wall, mod = _timed(lambda: system_identification(
+        y[:n_est].T, ud[:n_est].T, "N4SID", SS_fixed_order=4, SS_f=20, SS_D_required=True,
+        tsample=DT), args.repeat)
+    rows.append({"tool": "sippy-unipi N4SID (true delay)", "wall_s": wall,
+                 "max_rel_err": _rel_err(mod.A, mod.B, mod.C, mod.D, DELAY, G0, f),
+                 "val_fit": _val_fit(mod.A, mod.B, mod.C, mod.D, DELAY, u, y, n_est)})
+
+    if not args.skip_nfoursid:
+        from nfoursid.nfoursid import NFourSID
+
+        def run_nf():
+            df = pd.DataFrame(np.hstack([ud[:n_est], y[:n_est]]),
+                              columns=["u0", "u1", "u2", "y0", "y1", "y2"])
+            nf = NFourSID(df, output_columns=["y0", "y1", "y2"], input_columns=["u0", "u1", "u2"],
+                          num_block_rows=20)
+            nf.subspace_identification()
+            return nf.system_identification(rank=4)[0]
+
+        wall, ss = _timed(run_nf, 1)
+        rows.append({"tool": "nfoursid PO-MOESP (true delay)", "wall_s": wall,
+                     "max_rel_err": _rel_err(ss.a, ss.b, ss.c, ss.d, DELAY, G0, f),
+                     "val_fit": _val_fit(ss.a, ss.b, ss.c, ss.d, DELAY, u, y, n_est)})
+
+    rows.append({"tool": "truth (reference)", "wall_s": np.nan, "max_rel_err": 0.0,
+                 "val_fit": _val_fit(A0, B0, C0, D0, DELAY, u, y, n_est)})
+    tab = pd.DataFrame(rows)
+    tab["time_ratio_vs_gustcli"] = tab["wall_s"] / tab["wall_s"].iloc[0]
+    tab["err_ratio_vs_gustcli"] = tab["max_rel_err"] / tab["max_rel_err"].iloc[0]
+    hdr = (f"{'tool':<56} | {'wall [s]':>8} | {'max rel FR err':>14} | {'val fit [%]':>11} | "
+           f"{'t/t_gust':>8} | {'err/err_gust':>12}")
+    print(hdr)
+    print("-" * len(hdr))
+    for r in tab.itertuples():
+        print(f"{r.tool:<56} | {r.wall_s:8.3f} | {r.max_rel_err:14.4%} | {r.val_fit:11.2f} | "
+              f"{r.time_ratio_vs_gustcli:8.2f} | {r.err_ratio_vs_gustcli:12.2f}")
+    return tab
+
+
+if __name__ == "__main__":
+    main()

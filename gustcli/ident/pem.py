@@ -1,0 +1,533 @@
+"""Modal-form simulation, linear least squares and prediction-error refinement.
+
+All models here are in the *complex modal form* used internally by
+:mod:`gustcli.ident`: the state-space model ``x[k+1] = A x[k] + B u[k]``,
+``y[k] = C x[k] + D u[k]`` (inputs already delay-shifted) is diagonalised,
+``A = V diag(lam) V^{-1}``, and one representative of every complex-conjugate
+pair is kept.  With ``xi = V^{-1} x``, ``bt = V^{-1} B``, ``ct = C V``::
+
+    xi_i[k+1] = lam_i xi_i[k] + bt_i u[k]
+    y[k] = sum_real ct_i xi_i[k] + sum_pairs 2 Re(ct_i xi_i[k]) + D u[k] + off
+
+Each mode is simulated with one first-order ``scipy.signal.lfilter`` call
+over the whole record (no Python loop per sample).  The prediction-error
+method (PEM) minimises the simulation (output) error -- the maximum-likelihood
+criterion for white output noise (Ljung 1999, sec. 7.2) -- with
+Levenberg-Marquardt (normal equations; optionally
+``scipy.optimize.least_squares``) and an analytic Jacobian obtained from the sensitivity recursions
+``d xi/d lam [k+1] = lam d xi/d lam [k] + xi[k]``.
+Complex pole pairs are parametrised by ``mu = log(lam)`` (well conditioned for
+lightly damped poles close to the unit circle).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+from scipy import optimize, signal
+
+from gustcli.errors import IdentificationError, InputError
+
+__all__ = [
+    "ModalModel",
+    "fit_percent",
+    "modal_from_ac",
+    "fit_linear_part",
+    "simulate_modal",
+    "modal_to_ss",
+    "pem_refine",
+]
+
+
+@dataclass
+class ModalModel:
+    """A discrete model in complex modal form (see module docstring).
+
+    Attributes
+    ----------
+    lam : ndarray, complex, shape (r,)
+        One eigenvalue per real mode or per conjugate pair.
+    pair : ndarray, bool, shape (r,)
+        True where ``lam[i]`` stands for a conjugate pair (2 states).
+    bt : ndarray, complex, shape (r, m)
+        Modal input matrix.
+    ct : ndarray, complex, shape (p, r)
+        Modal output matrix.
+    D : ndarray, float, shape (p, m)
+        Feedthrough.
+    xi0 : ndarray, complex, shape (r,)
+        Initial modal state.
+    off : ndarray, float, shape (p,)
+        Constant output offset (corrects the sample mean of a finite record
+        of lightly damped dynamics, which differs from the equilibrium).
+    """
+
+    lam: np.ndarray
+    pair: np.ndarray
+    bt: np.ndarray
+    ct: np.ndarray
+    D: np.ndarray
+    xi0: np.ndarray
+    off: np.ndarray = None
+
+    def __post_init__(self):
+        if self.off is None:
+            self.off = np.zeros(self.D.shape[0])
+
+    @property
+    def order(self):
+        """State dimension ``n`` (pairs count twice)."""
+        return int(np.sum(np.where(self.pair, 2, 1)))
+
+
+def fit_percent(y, yhat):
+    """Normalised root-mean-square fit per output (MATLAB ``compare``).
+
+    ``fit = 100 (1 - ||y - yhat|| / ||y - mean(y)||)`` per column.
+
+    Parameters
+    ----------
+    y, yhat : array_like, shape (T, p) or (T,)
+        Measured and model outputs (any consistent units).
+
+    Returns
+    -------
+    fit : ndarray, shape (p,)
+        Fit [%]; 100 is perfect, can be negative.
+    """
+    y = np.asarray(y, dtype=float)
+    yhat = np.asarray(yhat, dtype=float)
+    if y.ndim == 1:
+        y = y[:, None]
+    if yhat.ndim == 1:
+        yhat = yhat[:, None]
+    num = np.linalg.norm(y - yhat, axis=0)
+    den = np.linalg.norm(y - y.mean(axis=0), axis=0)
+    den = np.where(den > 0, den, np.finfo(float).tiny)
+    return 100.0 * (1.0 - num / den)
+
+
+def modal_from_ac(A, C, *, tol=1e-9):
+    """Diagonalise ``(A, C)`` into modal poles and modal output matrix.
+
+    Unstable eigenvalues (``|lam| >= 1``) are reflected inside the unit circle
+    (``lam -> lam / |lam|^2``), a standard stabilisation of subspace estimates.
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+    C : ndarray, shape (p, n)
+
+    Returns
+    -------
+    lam : ndarray, complex, shape (r,)
+    pair : ndarray, bool, shape (r,)
+    ct : ndarray, complex, shape (p, r)
+    """
+    w, V = np.linalg.eig(A)
+    keep = []
+    for i, li in enumerate(w):
+        if li.imag > tol * max(1.0, abs(li)):
+            keep.append((i, True))
+        elif abs(li.imag) <= tol * max(1.0, abs(li)):
+            keep.append((i, False))
+    idx = np.array([k for k, _ in keep], dtype=int)
+    pair = np.array([pr for _, pr in keep], dtype=bool)
+    lam = w[idx].astype(complex)
+    lam = np.where(pair, lam, lam.real + 0j)
+    ct = (C @ V[:, idx]).astype(complex)
+    ct[:, ~pair] = ct[:, ~pair].real
+    mag = np.abs(lam)
+    bad = mag >= 1.0 - 1e-9
+    lam[bad] = lam[bad] / np.maximum(mag[bad], 1e-300) ** 2 * (1.0 - 1e-6)
+    return lam, pair, ct
+
+
+def _filt(lam, v):
+    """``out[k] = sum_{l<k} lam^(k-1-l) v[l]`` along axis -1 (one lfilter)."""
+    return signal.lfilter([0.0, 1.0], [1.0, -lam], v, axis=-1)
+
+
+def _powers(lam, T):
+    """``lam**k`` for k = 0..T-1, computed as exp(k log lam)."""
+    return np.exp(np.arange(T) * np.log(lam + 0j))
+
+
+def _design_linear_t(lam, pair, ct, u):
+    """Transposed regressors of the output, linear in (bt, xi0, D) for given (lam, ct).
+
+    Returns ``Pt`` of shape (nb, p*T) (rows = parameters, columns = output
+    samples stacked output by output) with rows ordered as in
+    :func:`_unpack_linear`: per mode ``[Re bt, Im bt, Re xi0, Im xi0]`` (pairs)
+    or ``[bt, xi0]`` (real modes), then ``D`` row-major.
+    """
+    T, m = u.shape
+    p = ct.shape[0]
+    uT = u.T  # (m, T)
+    uc = uT.astype(complex)
+    nb = sum(2 * m + 2 if pr else m + 1 for pr in pair) + p * m + p
+    Pt = np.zeros((nb, p, T))
+    k = 0
+    for i, (li, pr) in enumerate(zip(lam, pair)):
+        ci = ct[:, i]
+        if pr:
+            F = _filt(li, uc)  # (m, T)
+            Z = ci[None, :, None] * F[:, None, :]  # (m, p, T)
+            Pt[k:k + m] = 2.0 * Z.real
+            Pt[k + m:k + 2 * m] = -2.0 * Z.imag
+            k += 2 * m
+            Zg = ci[:, None] * _powers(li, T)[None]
+            Pt[k] = 2.0 * Zg.real
+            Pt[k + 1] = -2.0 * Zg.imag
+            k += 2
+        else:
+            F = _filt(li.real, uT)
+            Pt[k:k + m] = ci.real[None, :, None] * F[:, None, :]
+            k += m
+            Pt[k] = ci.real[:, None] * _powers(li.real, T).real[None]
+            k += 1
+    for q in range(p):
+        Pt[k + q * m:k + (q + 1) * m, q] = uT
+    k += p * m
+    Pt[k + np.arange(p), np.arange(p)] = 1.0  # output offsets
+    return Pt.reshape(nb, p * T)
+
+
+def _unpack_linear(theta, pair, m, p):
+    r = pair.size
+    bt = np.zeros((r, m), complex)
+    xi0 = np.zeros(r, complex)
+    k = 0
+    for i, pr in enumerate(pair):
+        if pr:
+            bt[i] = theta[k:k + m] + 1j * theta[k + m:k + 2 * m]
+            k += 2 * m
+            xi0[i] = theta[k] + 1j * theta[k + 1]
+            k += 2
+        else:
+            bt[i] = theta[k:k + m]
+            k += m
+            xi0[i] = theta[k]
+            k += 1
+    D = theta[k:k + p * m].reshape(p, m)
+    off = theta[k + p * m:k + p * m + p].copy()
+    return bt, xi0, D, off
+
+
+def fit_linear_part(lam, pair, ct, u, y):
+    """Least-squares ``(bt, xi0, D, off)`` for fixed poles and modal ``C``.
+
+    The output is linear in these parameters (MOESP step for B, D and the
+    initial state; Verhaegen & Verdult 2007, sec. 9.2.4).
+
+    Parameters
+    ----------
+    lam, pair, ct : see :class:`ModalModel`
+    u : ndarray, shape (T, m)
+        Delay-shifted inputs.
+    y : ndarray, shape (T, p)
+        Outputs.
+
+    Returns
+    -------
+    ModalModel
+    """
+    T, m = u.shape
+    p = y.shape[1]
+    Pt = _design_linear_t(lam, pair, ct, u)
+    # normal equations (small Gram matrix; lstsq tolerates rank deficiency)
+    theta = np.linalg.lstsq(Pt @ Pt.T, Pt @ y.T.reshape(-1), rcond=1e-13)[0]
+    bt, xi0, D, off = _unpack_linear(theta, pair, m, p)
+    return ModalModel(lam=lam.copy(), pair=pair.copy(), bt=bt, ct=ct.copy(), D=D, xi0=xi0, off=off)
+
+
+def _simulate_modes(mod, u):
+    """Modal trajectories ``xi`` (r, T) for inputs ``u`` (T, m)."""
+    T = u.shape[0]
+    r = mod.lam.size
+    xi = np.zeros((r, T), complex)
+    uT = u.T
+    for i in range(r):
+        w = mod.bt[i] @ uT  # (T,)
+        xi[i] = _filt(mod.lam[i], w) + mod.xi0[i] * _powers(mod.lam[i], T)
+    return xi
+
+
+def simulate_modal(mod, u):
+    """Simulate a :class:`ModalModel` from its initial state ``xi0``.
+
+    Parameters
+    ----------
+    mod : ModalModel
+    u : ndarray, shape (T, m)
+        Delay-shifted inputs.
+
+    Returns
+    -------
+    y : ndarray, shape (T, p)
+    """
+    xi = _simulate_modes(mod, u)
+    fac = np.where(mod.pair, 2.0, 1.0)
+    y = ((mod.ct * fac[None]) @ xi).real.T + u @ mod.D.T + mod.off[None]
+    return y
+
+
+def modal_to_ss(mod):
+    """Real block-diagonal state-space realisation of a :class:`ModalModel`.
+
+    A pair ``lam = a + ib`` with ``xi = x1 + i x2`` gives the block
+    ``[[a, -b], [b, a]]``, ``B`` rows ``[Re bt; Im bt]``, ``C`` columns
+    ``[2 Re ct, -2 Im ct]`` and ``x0 = [Re xi0, Im xi0]``.
+
+    Returns
+    -------
+    A, B, C, D, x0 : ndarrays, shapes (n, n), (n, m), (p, n), (p, m), (n,)
+    """
+    n = mod.order
+    m = mod.bt.shape[1]
+    p = mod.ct.shape[0]
+    A = np.zeros((n, n))
+    B = np.zeros((n, m))
+    C = np.zeros((p, n))
+    x0 = np.zeros(n)
+    k = 0
+    for i, pr in enumerate(mod.pair):
+        li = mod.lam[i]
+        if pr:
+            A[k:k + 2, k:k + 2] = [[li.real, -li.imag], [li.imag, li.real]]
+            B[k] = mod.bt[i].real
+            B[k + 1] = mod.bt[i].imag
+            C[:, k] = 2.0 * mod.ct[:, i].real
+            C[:, k + 1] = -2.0 * mod.ct[:, i].imag
+            x0[k] = mod.xi0[i].real
+            x0[k + 1] = mod.xi0[i].imag
+            k += 2
+        else:
+            A[k, k] = li.real
+            B[k] = mod.bt[i].real
+            C[:, k] = mod.ct[:, i].real
+            x0[k] = mod.xi0[i].real
+            k += 1
+    return A, B, C, mod.D.copy(), x0
+
+
+# ---------------------------------------------------------------- PEM -----
+
+def _pack(mod):
+    parts = []
+    for i, pr in enumerate(mod.pair):
+        if pr:
+            mu = np.log(mod.lam[i])
+            parts += [[mu.real, mu.imag], mod.bt[i].real, mod.bt[i].imag,
+                      mod.ct[:, i].real, mod.ct[:, i].imag, [mod.xi0[i].real, mod.xi0[i].imag]]
+        else:
+            parts += [[mod.lam[i].real], mod.bt[i].real, mod.ct[:, i].real, [mod.xi0[i].real]]
+    parts.append(mod.D.ravel())
+    parts.append(mod.off)
+    return np.concatenate([np.asarray(q, float).ravel() for q in parts])
+
+
+def _unpack(theta, pair, m, p):
+    r = pair.size
+    lam = np.zeros(r, complex)
+    bt = np.zeros((r, m), complex)
+    ct = np.zeros((p, r), complex)
+    xi0 = np.zeros(r, complex)
+    k = 0
+    for i, pr in enumerate(pair):
+        if pr:
+            lam[i] = np.exp(theta[k] + 1j * theta[k + 1])
+            k += 2
+            bt[i] = theta[k:k + m] + 1j * theta[k + m:k + 2 * m]
+            k += 2 * m
+            ct[:, i] = theta[k:k + p] + 1j * theta[k + p:k + 2 * p]
+            k += 2 * p
+            xi0[i] = theta[k] + 1j * theta[k + 1]
+            k += 2
+        else:
+            lam[i] = theta[k]
+            k += 1
+            bt[i] = theta[k:k + m]
+            k += m
+            ct[:, i] = theta[k:k + p]
+            k += p
+            xi0[i] = theta[k]
+            k += 1
+    D = theta[k:k + p * m].reshape(p, m)
+    off = theta[k + p * m:k + p * m + p].copy()
+    return ModalModel(lam=lam, pair=pair.copy(), bt=bt, ct=ct, D=D, xi0=xi0, off=off)
+
+
+def _jacobian_t(mod, u):
+    """Transposed analytic Jacobian ``d yhat / d theta``, shape (ntheta, p*T).
+
+    Rows follow the parameter order of :func:`_pack`; columns are the output
+    samples stacked output by output (``yhat.T.ravel()``).  Built row-wise so
+    that ``Jt @ Jt.T`` and ``Jt @ r`` are plain contiguous BLAS products.
+    """
+    T, m = u.shape
+    p = mod.ct.shape[0]
+    uT = u.T
+    uc = uT.astype(complex)
+    nth = sum(2 + 2 * m + 2 * p + 2 if pr else 2 + m + p for pr in mod.pair) + p * m + p
+    Jt = np.zeros((nth, p, T))
+    ar = np.arange(p)
+    k = 0
+    for i, pr in enumerate(mod.pair):
+        li = mod.lam[i]
+        ci = mod.ct[:, i]
+        if pr:
+            F = _filt(li, uc)  # (m, T): d xi / d bt_j
+            g = _powers(li, T)  # d xi / d xi0
+            xi = mod.bt[i] @ F + mod.xi0[i] * g
+            dxi = li * _filt(li, xi)  # d xi / d mu, mu = log lam (sensitivity recursion)
+            cd = ci[:, None] * dxi[None]
+            Jt[k] = 2 * cd.real
+            Jt[k + 1] = -2 * cd.imag
+            k += 2
+            Z = ci[None, :, None] * F[:, None, :]  # (m, p, T)
+            Jt[k:k + m] = 2 * Z.real
+            Jt[k + m:k + 2 * m] = -2 * Z.imag
+            k += 2 * m
+            Jt[k + ar, ar] = 2 * xi.real
+            Jt[k + p + ar, ar] = -2 * xi.imag
+            k += 2 * p
+            Zg = ci[:, None] * g[None]
+            Jt[k] = 2 * Zg.real
+            Jt[k + 1] = -2 * Zg.imag
+            k += 2
+        else:
+            lr = li.real
+            cr = ci.real
+            F = _filt(lr, uT)
+            g = _powers(lr, T).real
+            xi = mod.bt[i].real @ F + mod.xi0[i].real * g
+            dxi = _filt(lr, xi)
+            Jt[k] = cr[:, None] * dxi[None]
+            k += 1
+            Jt[k:k + m] = cr[None, :, None] * F[:, None, :]
+            k += m
+            Jt[k + ar, ar] = xi
+            k += p
+            Jt[k] = cr[:, None] * g[None]
+            k += 1
+    for q in range(p):
+        Jt[k + q * m:k + (q + 1) * m, q] = uT
+    k += p * m
+    Jt[k + ar, ar] = 1.0  # output offsets
+    return Jt.reshape(nth, p * T)
+
+
+def _levenberg_marquardt(resid, jac_t, th, *, max_iter, ftol, lam0=1e-3):
+    """Levenberg-Marquardt with Marquardt diagonal scaling on the normal equations.
+
+    Solves ``(J^T J + lam diag(J^T J)) delta = -J^T r`` (Marquardt 1963); the
+    Gram matrix is one BLAS product, far cheaper than MINPACK's column-pivoted
+    QR of the tall Jacobian.  Returns ``(theta, cost, n_iter, n_fev, message)``.
+    """
+    r = resid(th)
+    cost = 0.5 * float(r @ r)
+    lam = lam0
+    nfev = 1
+    msg = "maximum number of iterations reached"
+    it = 0
+    for it in range(1, max_iter + 1):
+        Jt = jac_t(th)
+        H = Jt @ Jt.T
+        g = Jt @ r
+        dH = np.maximum(np.diag(H), 1e-12 * max(np.max(np.diag(H)), 1e-300))
+        improved = False
+        for _ in range(12):
+            try:
+                step = -scipy.linalg.solve(H + lam * np.diag(dH), g, assume_a="pos", check_finite=False)
+            except (np.linalg.LinAlgError, ValueError):
+                lam *= 10.0
+                continue
+            th_new = th + step
+            r_new = resid(th_new)
+            nfev += 1
+            cost_new = 0.5 * float(r_new @ r_new) if np.all(np.isfinite(r_new)) else np.inf
+            if cost_new < cost:
+                improved = True
+                break
+            lam *= 10.0
+        if not improved:
+            msg = "no further decrease of the cost"
+            break
+        rel = (cost - cost_new) / max(cost, 1e-300)
+        th, r, cost = th_new, r_new, cost_new
+        lam = max(lam / 10.0, 1e-12)
+        if rel < ftol:
+            msg = "relative cost decrease below ftol"
+            break
+    return th, cost, it, nfev, msg
+
+
+def pem_refine(mod, u, y, *, max_iter=20, ftol=1e-6, solver="normal"):
+    """Refine a modal model by minimising the simulation error (OE-PEM).
+
+    Minimises ``sum_k ||y[k] - yhat[k; theta]||^2`` over all modal parameters
+    (poles, ``bt``, ``ct``, ``D``, ``xi0``) with Levenberg-Marquardt and the
+    analytic Jacobian (:func:`_levenberg_marquardt`; ``scipy.optimize.least_squares``
+    gives the same optimum but its MINPACK QR of the tall Jacobian dominated
+    the run time).  The modal parametrisation has a complex scaling
+    redundancy per mode; LM's damping handles the rank-deficient Jacobian.
+
+    Parameters
+    ----------
+    mod : ModalModel
+        Initial model (e.g. from subspace identification).
+    u : ndarray, shape (T, m)
+        Delay-shifted, mean-removed (and scaled) inputs.
+    y : ndarray, shape (T, p)
+        Mean-removed (and scaled) outputs.
+    max_iter : int
+        Maximum number of Levenberg-Marquardt iterations (Jacobian evaluations).
+    ftol : float
+        Stop when the relative decrease of the cost in one iteration is below.
+    solver : {"normal", "scipy"}
+        ``"normal"``: :func:`_levenberg_marquardt`; ``"scipy"``:
+        ``scipy.optimize.least_squares(method="lm")`` with the same Jacobian.
+
+    Returns
+    -------
+    mod : ModalModel
+        Refined model (stability is not enforced; the caller checks
+        ``|lam| < 1`` -- trial steps that make the simulation overflow are
+        rejected by the cost test).
+    info : dict
+        ``n_iter``, ``nfev``, ``cost0``, ``cost``, ``message``.
+
+    Raises
+    ------
+    IdentificationError
+        If the optimiser returns non-finite parameters.
+    """
+    T, m = u.shape
+    p = y.shape[1]
+    pair = mod.pair
+    yv = y.T.reshape(-1)
+
+    def resid(th):
+        mm = _unpack(th, pair, m, p)
+        return simulate_modal(mm, u).T.reshape(-1) - yv
+
+    def jac_t(th):
+        return _jacobian_t(_unpack(th, pair, m, p), u)
+
+    th0 = _pack(mod)
+    r0 = resid(th0)
+    cost0 = 0.5 * float(r0 @ r0)
+    if solver == "normal":
+        th, cost, nit, nfev, msg = _levenberg_marquardt(resid, jac_t, th0, max_iter=max_iter, ftol=ftol)
+    elif solver == "scipy":
+        res = optimize.least_squares(resid, th0, jac=lambda th: jac_t(th).T, method="lm",
+                                     max_nfev=5 * max_iter, ftol=ftol, x_scale="jac")
+        th, cost, nit, nfev, msg = res.x, float(res.cost), int(res.njev or 0), int(res.nfev), str(res.message)
+    else:
+        raise InputError(f"solver must be 'normal' or 'scipy'; got {solver!r}")
+    if not np.all(np.isfinite(th)):
+        raise IdentificationError("prediction-error refinement diverged (non-finite parameters)")
+    out = _unpack(th, pair, m, p)
+    info = {"n_iter": int(nit), "nfev": int(nfev), "cost0": cost0, "cost": float(cost), "message": msg}
+    return out, info

@@ -1,0 +1,258 @@
+"""Subspace identification (PO-MOESP) on numpy/scipy only.
+
+Implements past-output MOESP (Verhaegen & Verdult 2007, *Filtering and System
+Identification*, sec. 9.6, "PO-MOESP"): the LQ factorisation of the stacked
+block-Hankel matrix ``[U_f; Z_p; Y_f]`` (``Z_p = [U_p; Y_p]`` the instrument),
+the SVD of the ``L32`` block giving the extended observability matrix
+``Gamma_s = U_1 S_1^{1/2}``, ``C = Gamma_s[:p]`` and ``A`` from the shift
+invariance ``Gamma_s[p:] = Gamma_s[:-p] A`` (least squares).  ``B``, ``D`` and
+the initial state then follow from a linear least-squares fit of the simulated
+output (:func:`gustcli.ident.pem.fit_linear_part`).
+"""
+
+import numpy as np
+import scipy.linalg
+
+from gustcli.errors import IdentificationError
+from gustcli.ident.pem import fit_linear_part, fit_percent, modal_from_ac, simulate_modal
+
+__all__ = ["block_hankel", "hankel_gram", "moesp_observability", "ac_from_observability",
+           "subspace_fit", "select_order", "default_horizon"]
+
+
+def default_horizon(max_order, p):
+    """Block-row count ``s`` for the Hankel matrices.
+
+    ``s p > max_order`` is needed; ``s = max(10, 2*max_order)`` (capped at 30)
+    works well for lightly damped modes sampled fast.
+
+    Parameters
+    ----------
+    max_order : int
+        Largest order that will be considered.
+    p : int
+        Number of outputs.
+
+    Returns
+    -------
+    s : int
+    """
+    s = min(max(10, 2 * int(max_order)), 30)
+    return max(s, int(np.ceil((max_order + 1) / p)) + 1)
+
+
+def block_hankel(z, start, s, ncol):
+    """Block-Hankel matrix with ``s`` block rows.
+
+    Parameters
+    ----------
+    z : ndarray, shape (T, q)
+    start : int
+        Sample index of the top-left block.
+    s : int
+        Number of block rows.
+    ncol : int
+        Number of columns.
+
+    Returns
+    -------
+    H : ndarray, shape (s*q, ncol)
+        ``H[i*q:(i+1)*q, k] = z[start + i + k]``.
+    """
+    q = z.shape[1]
+    idx = start + np.arange(s)[:, None] + np.arange(ncol)[None, :]  # (s, ncol)
+    return z[idx].transpose(0, 2, 1).reshape(s * q, ncol)
+
+
+def hankel_gram(w, K, ncol, start=0):
+    """Gram matrix ``H H^T`` of the block-Hankel matrix of ``w`` without forming ``H``.
+
+    ``H`` has ``K`` block rows, ``H[i*q:(i+1)*q, c] = w[start + i + c]``.  Uses
+    the shift structure ``R(i, j) = R(i-1, j-1) + w[e+i] w[e+j]^T - w[b+i] w[b+j]^T``
+    (``b = start - 1``, ``e = start + ncol - 1``): only the first block row costs
+    ``O(K q^2 ncol)``, the rest are rank-one updates.
+
+    Parameters
+    ----------
+    w : ndarray, shape (T, q)
+    K : int
+        Block rows.
+    ncol : int
+        Columns of ``H`` (``start + K - 1 + ncol <= T``).
+    start : int
+
+    Returns
+    -------
+    G : ndarray, shape (K*q, K*q)
+        ``G[(i, a), (j, b)] = sum_c w[start+c+i, a] w[start+c+j, b]``.
+    """
+    q = w.shape[1]
+    R = np.zeros((K, K, q, q))
+    W0 = w[start:start + ncol]
+    for j in range(K):
+        R[0, j] = W0.T @ w[start + j:start + j + ncol]
+    b, e = start - 1, start + ncol - 1
+    for i in range(1, K):
+        js = np.arange(i, K)
+        R[i, i:] = (R[i - 1, i - 1:K - 1]
+                    + np.einsum("a,jb->jab", w[e + i], w[e + js])
+                    - np.einsum("a,jb->jab", w[b + i], w[b + js]))
+    iu, ju = np.triu_indices(K, 1)
+    R[ju, iu] = R[iu, ju].transpose(0, 2, 1)
+    return R.transpose(0, 2, 1, 3).reshape(K * q, K * q)
+
+
+def moesp_observability(u, y, s, *, method="gram"):
+    """PO-MOESP: LQ of ``[U_f; U_p; Y_p; Y_f]`` and SVD of ``L32``.
+
+    Parameters
+    ----------
+    u : ndarray, shape (T, m)
+        Delay-shifted inputs.
+    y : ndarray, shape (T, p)
+    s : int
+        Past and future horizon (block rows).
+    method : {"gram", "qr"}
+        ``"qr"``: ``L = R^T`` from the QR factorisation of ``H^T`` (textbook);
+        ``"gram"`` (default, much faster): ``L = chol(H H^T)`` with the Gram
+        matrix from :func:`hankel_gram` and a ``1e-13 trace`` jitter -- the same
+        ``L`` up to column signs (which leave the left singular vectors of
+        ``L32`` unchanged); its accuracy (``sqrt(eps)`` relative) is ample for
+        the observability range and the order gap.  Falls back to ``"qr"``
+        when the Gram matrix is numerically singular (noise-free data).
+
+    Returns
+    -------
+    U : ndarray, shape (s*p, s*p)
+        Left singular vectors of ``L32``.
+    sv : ndarray, shape (s*p,)
+        Singular values of ``L32 / sqrt(ncol)`` (scale independent of ``T``).
+    """
+    T, m = u.shape
+    p = y.shape[1]
+    q = m + p
+    ncol = T - 2 * s + 1
+    if ncol < 2 * s * q:
+        raise IdentificationError(
+            f"too few samples for subspace identification: {T} samples, horizon {s}")
+    # row order of H = [Uf; Up; Yp; Yf] in terms of (lag, channel) of w = [u, y]
+    lag = np.arange(2 * s)
+    uf = (lag[s:, None] * q + np.arange(m)[None]).ravel()
+    up = (lag[:s, None] * q + np.arange(m)[None]).ravel()
+    yp = (lag[:s, None] * q + m + np.arange(p)[None]).ravel()
+    yf = (lag[s:, None] * q + m + np.arange(p)[None]).ravel()
+    perm = np.concatenate([uf, up, yp, yf])
+    w = np.hstack([u, y])
+    L = None
+    if method == "gram":
+        G = hankel_gram(w, 2 * s, ncol)[np.ix_(perm, perm)]
+        G[np.diag_indices_from(G)] += 1e-13 * np.trace(G)
+        try:
+            L = scipy.linalg.cholesky(G, lower=True, check_finite=False)
+        except np.linalg.LinAlgError:  # (near) noise-free data: Gram singular -> exact QR
+            method = "qr"
+    if method == "qr":
+        H = block_hankel(w, 0, 2 * s, ncol)[perm]
+        R = scipy.linalg.qr(H.T, mode="r", overwrite_a=True, check_finite=False)[0]
+        L = R[: H.shape[0]].T
+    elif L is None:
+        raise ValueError(f"method must be 'gram' or 'qr'; got {method!r}")
+    i1 = s * m
+    i2 = i1 + s * q
+    L32 = L[i2:, i1:i2]
+    U, sv, _ = np.linalg.svd(L32, full_matrices=False)
+    return U, sv / np.sqrt(ncol)
+
+
+def ac_from_observability(U, sv, n, p):
+    """``A``, ``C`` from the leading ``n`` singular directions (shift invariance).
+
+    Parameters
+    ----------
+    U, sv : from :func:`moesp_observability`
+    n : int
+        Model order.
+    p : int
+        Number of outputs.
+
+    Returns
+    -------
+    A : ndarray, shape (n, n)
+    C : ndarray, shape (p, n)
+    """
+    G = U[:, :n] * np.sqrt(sv[:n])[None]  # Gamma_s, (s p, n)
+    C = G[:p]
+    A = np.linalg.lstsq(G[:-p], G[p:], rcond=None)[0]
+    return A, C
+
+
+def subspace_fit(u, y, n, U, sv):
+    """Subspace model of order ``n`` in modal form (A, C by MOESP; B, D, x0 by LS).
+
+    Parameters
+    ----------
+    u : ndarray, shape (T, m)
+    y : ndarray, shape (T, p)
+    n : int
+    U, sv : from :func:`moesp_observability` computed on the same data
+
+    Returns
+    -------
+    ModalModel
+    """
+    A, C = ac_from_observability(U, sv, n, y.shape[1])
+    lam, pair, ct = modal_from_ac(A, C)
+    if np.sum(np.where(pair, 2, 1)) != n:
+        raise IdentificationError(f"subspace model of order {n} is not diagonalisable")
+    return fit_linear_part(lam, pair, ct, u, y)
+
+
+def select_order(u, y, U, sv, max_order, *, u_val=None, y_val=None, val_start=None, tol=1.0):
+    """Pick the model order from the singular-value gap and a validation fit.
+
+    Each candidate order ``1..max_order`` is fitted (MOESP + LS) on the
+    estimation data and simulated over estimation+validation; the score is
+    the mean validation fit [%] over outputs (:func:`fit_percent`).  The
+    chosen order is the smallest (most parsimonious) whose score is within
+    ``tol`` percentage points of the best score; without validation data, the order with the
+    largest ratio ``sv[k-1] / sv[k]`` (the singular-value gap) is returned.
+
+    Parameters
+    ----------
+    u, y : ndarray, shapes (T, m), (T, p)
+        Estimation data (delay-shifted, mean removed).
+    U, sv : from :func:`moesp_observability`
+    max_order : int
+    u_val, y_val : ndarray, shapes (Tv, m), (Tv, p), optional
+        The *whole* record (estimation followed by validation).
+    val_start : int, optional
+        Index in ``u_val`` where the validation part begins.
+    tol : float
+        Tolerance [percentage points] on the validation fit.
+
+    Returns
+    -------
+    n : int
+    scores : dict
+        ``{order: mean validation fit [%]}`` and ``"gap_order"``.
+    """
+    max_order = int(min(max_order, sv.size - 1))
+    ratio = sv[:max_order] / np.maximum(sv[1:max_order + 1], np.finfo(float).tiny)
+    gap_order = int(np.argmax(ratio) + 1)
+    scores = {"gap_order": gap_order}
+    if u_val is None:
+        return gap_order, scores
+    best = -np.inf
+    for n in range(1, max_order + 1):
+        try:
+            mod = subspace_fit(u, y, n, U, sv)
+        except (IdentificationError, np.linalg.LinAlgError):
+            continue
+        yh = simulate_modal(mod, u_val)
+        sc = float(np.mean(fit_percent(y_val[val_start:], yh[val_start:])))
+        scores[n] = sc if np.isfinite(sc) else -np.inf
+        best = max(best, scores[n])
+    cands = [n for n in range(1, max_order + 1) if n in scores and scores[n] >= best - tol]
+    if not cands:
+        raise IdentificationError("no candidate order produced a finite validation fit")
+    return min(cands), scores
