@@ -358,8 +358,87 @@ def bound_cmd(state, models, output, order, f_min, points):
     click.echo(str(out))
 
 
+@cli.command("synthesize")
+@click.argument("plant", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", type=click.Path(dir_okay=False), help="Controller NPZ [default: PLANT with .K.npz].")
+@click.option("--bound", type=click.Path(dir_okay=False), help="Bound NPZ from 'gustcli bound': its w_o is W_T.")
+@click.option("--outputs", help="Plant outputs to control, comma-separated indices (default: all).")
+@click.option("--ms", "M_S", type=float, default=2.0, show_default=True, help="W_S: peak of |S| allowed (eq. 32).")
+@click.option("--fs", "f_S", type=float, default=7.0, show_default=True, help="W_S: bandwidth [Hz] (eq. 32).")
+@click.option("--as", "A_S", type=float, default=1e-4, show_default=True, help="W_S: low-frequency |S| (eq. 32).")
+@click.option("--fu", "f_u", type=float, default=50.0, show_default=True, help="W_U: corner [Hz] (eq. 33).")
+@pass_state
+def synthesize_cmd(state, plant, output, bound, outputs, M_S, f_S, A_S, f_u):
+    """Discrete-time mixed-sensitivity H∞ controller for a plant NPZ (statespace or model-set nominal).
+
+    \b
+    Weights W_S, W_U, W_T of the crosswind paper (eqs. 32–34), discretised;
+    input delays become states and the synthesis runs in discrete time (slycot
+    sb10dd), then the closed-loop discrete H∞ norm is checked against γ.
+    """
+    from .stages.generic import synthesize_file
+
+    sel = None
+    if outputs:
+        try:
+            sel = [int(x) for x in outputs.split(",")]
+        except ValueError:
+            raise InputError(f"--outputs {outputs!r}: expected comma-separated integers") from None
+    out = _out_path(output, plant, ".K.npz")
+    for line in synthesize_file(plant, out, bound=bound, M_S=M_S, f_S=f_S, A_S=A_S, f_u=f_u, outputs=sel):
+        if not state.quiet:
+            click.echo(line)
+    click.echo(str(out))
+
+
+@cli.command("simulate")
+@click.argument("plant", type=click.Path(dir_okay=False))
+@click.option("--input", "signals", required=True, type=click.Path(dir_okay=False),
+              help="CSV/Parquet: t, and u_* (open loop) or r_*/d_* (references/output disturbances, closed loop).")
+@click.option("--controller", type=click.Path(dir_okay=False), help="Controller NPZ: close the loop u = K (r − y).")
+@click.option("-o", "--output", type=click.Path(dir_okay=False), help="Time series Parquet [default: INPUT.sim.parquet].")
+@pass_state
+def simulate_cmd(state, plant, signals, controller, output):
+    """Simulate a plant NPZ, open loop or with a controller, on signals from a file."""
+    from .stages.generic import simulate_file
+
+    out = _out_path(output, signals, ".sim.parquet")
+    for line in simulate_file(plant, signals, out, controller=controller):
+        if not state.quiet:
+            click.echo(line)
+    click.echo(str(out))
+
+
+@cli.command("evaluate")
+@click.argument("timeseries", type=click.Path(dir_okay=False))
+@click.option("--engage-s", type=float, required=True, help="Controller engagement time [s].")
+@click.option("--settle-s", type=float, default=0.0, show_default=True, help="Ignore samples before this [s].")
+@click.option("-o", "--output", type=click.Path(dir_okay=False), help="Metrics Parquet [default: FILE.metrics.parquet].")
+@pass_state
+def evaluate_cmd(state, timeseries, engage_s, settle_s, output):
+    """RMS of every channel before and after engagement, and its % reduction (long metrics format)."""
+    from .stages.generic import evaluate_file
+
+    out = _out_path(output, timeseries, ".metrics.parquet")
+    for line in evaluate_file(timeseries, out, engage_s=engage_s, settle_s=settle_s):
+        if not state.quiet:
+            click.echo(line)
+    click.echo(str(out))
+
+
+def _pin_blas_threads():
+    """One BLAS thread per process unless the user chose: gustcli's matrices are small, and
+    oversubscribed BLAS threads on a 2-core machine made identification up to 50x slower.
+    Set before numpy loads; process-pool and Dask workers inherit it."""
+    import os
+
+    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+
+
 def main(argv=None):
     """Entry point: run the CLI and map errors to exit codes."""
+    _pin_blas_threads()
     verbose = "-v" in (argv or sys.argv[1:]) or "--verbose" in (argv or sys.argv[1:])
     try:
         cli.main(args=argv, prog_name="gustcli", standalone_mode=False)

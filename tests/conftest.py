@@ -35,3 +35,8 @@ def run_cli(root, *args, cache=None, env=None, timeout=600):
 @pytest.fixture
 def cli():
     return run_cli
+
+
+# Same BLAS pinning as the CLI (gustcli.cli._pin_blas_threads), before numpy is imported by a test.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")

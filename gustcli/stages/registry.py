@@ -11,6 +11,7 @@ __all__ = ["STAGES", "ALWAYS_HASHED", "get_stage"]
 
 # Files every stage's code hash includes: the artefact format is part of the output.
 ALWAYS_HASHED = ("artefacts.py", "stages/base.py")
+_SACCON = ("rigs/saccon.py", "stages/saccon.py")
 
 STAGES = {
     # --- toy stages for the demo campaign (pipeline smoke tests) ---------------------
@@ -37,6 +38,36 @@ STAGES = {
     "uncertainty.bound": StageSpec("gustcli.stages.bound", "bound", ("bound",),
                                    ("stages/bound.py", "uncertainty", "ident/freqresp.py"),
                                    "Multiplicative output uncertainty l_o and weight w_o (crosswind eqs. 25-27)."),
+    # --- campaign saccon (saccon-roll-feedforward-sindy) ----------------------------------------
+    "saccon.acquire": StageSpec("gustcli.stages.saccon", "acquire", ("roll", "prbs"),
+                                _SACCON + ("sim/signals.py",),
+                                "Surrogate SACCON rig: forced roll ±20° (0.5-2 Hz, four-sine), SINDy disturbance "
+                                "(eqs. 9-10), valve + slot-jet effectors (Fig. 3, sec. 4.2), PRBS runs 2-10 V.",
+                                context=("published",)),
+    "saccon.identify_disturbance": StageSpec(
+        "gustcli.stages.saccon", "identify_disturbance", ("sindy", "validation", "estimates"),
+        _SACCON + ("ident/sindy.py",), "SINDy (eqs. 1-7, library eq. 6, threshold loop Fig. 5) per α on the "
+                                  "concatenated periodic runs; validation correlation (Fig. 6).", context=("published",)),
+    "saccon.identify_plant": StageSpec(
+        "gustcli.stages.saccon", "identify_plant", ("models", "family"),
+        _SACCON + ("ident", "synth/inversion.py"), "PEM family of third-order actuator plants per α, outliers flagged, "
+                                              "inliers averaged into the nominal (sec. 4.2, Fig. 7)."),
+    "saccon.synthesize": StageSpec(
+        "gustcli.stages.saccon", "synthesize", ("controller",), _SACCON + ("synth/inversion.py",),
+        "Feedforward K = -G_mp^-1 PD G_f: all-pass/minimum-phase factorisation of the nominal plant, low-pass, PD "
+        "lead tuned at α = 10° (sec. 3, Fig. 4)."),
+    "saccon.simulate": StageSpec(
+        "gustcli.stages.saccon", "simulate", ("timeseries",), _SACCON + ("synth/inversion.py",),
+        "Controlled runs through the surrogate rig and the linear-model prediction (sec. 5, Figs. 8-9).",
+        context=("published",)),
+    "saccon.evaluate": StageSpec(
+        "gustcli.stages.saccon", "evaluate", ("metrics",), _SACCON + ("evaluate/metrics.py",),
+        "r.m.s. of ΔC_l uncontrolled / controlled / predicted and reduction factors (sec. 5).",
+        context=("campaign", "published")),
+    "saccon.report": StageSpec(
+        "gustcli.stages.saccon", "report", ("html", "metrics", "headline"), _SACCON + ("report", "stages/reporting.py"),
+        "Report: sec. 5 tables, SINDy coefficients vs eqs. 9-10, plant family (Fig. 7b), Figs. 6, 8, 9.",
+        context=("campaign", "published", "doc")),
 }
 
 

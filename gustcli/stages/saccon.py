@@ -1,0 +1,771 @@
+"""Stages of the ``saccon`` campaign (saccon-roll-feedforward-sindy, issue 7).
+
+acquire (surrogate rig) -> identify_disturbance (SINDy, sec. 4.1) and
+identify_plant (PEM family per α, sec. 4.2) -> synthesize (minimum-phase
+inversion + G_f + PD, sec. 3) -> simulate (controlled runs and linear
+prediction, sec. 5) -> evaluate (r.m.s. metrics) -> report.
+
+Thin adapters: artefacts in, :mod:`gustcli.rigs.saccon`,
+:mod:`gustcli.synth.inversion`, :mod:`gustcli.ident` out.
+"""
+
+__all__ = ["acquire", "identify_disturbance", "identify_plant", "synthesize", "simulate", "evaluate", "report"]
+
+PERIODIC = "periodic {f:g} Hz"
+RANDOM = "pseudo-random"
+
+
+def _akey(alpha):
+    return f"{float(alpha):g}"
+
+
+def _disturbance_models(params, published, alphas, fs, amp):
+    """Roll-moment model per α from eqs. 9-10 and the scaling rules in the TOML."""
+    from gustcli.errors import CampaignError
+    from gustcli.rigs import saccon as rig
+
+    base = {k: {t: float(v) for t, v in published[k].items() if t in rig.LIBRARY} for k in ("eq9", "eq10")}
+    out = {}
+    rules = {_akey(r["alpha_deg"]): r for r in params["disturbance"]}
+    for a in alphas:
+        r = rules.get(_akey(a))
+        if r is None:
+            raise CampaignError(f"acquire.disturbance has no entry for alpha_deg = {a}")
+        other = "eq10" if r["base"] == "eq9" else "eq9"
+        coef = rig.blend_coefficients(base[r["base"]], base[other], float(r.get("blend", 0.0)))
+        scale = 1.0
+        if "scale_to_rms" in r:
+            scale = float(r["scale_to_rms"]) / rig.periodic_rms(coef, 1.0, amp, fs)
+            coef = rig.scale_input_terms(coef, scale)
+        out[_akey(a)] = {"coef": coef, "scale": scale, "rule": dict(r)}
+    return out
+
+
+def _valve(params, gain):
+    from gustcli.rigs.saccon import ValveModel
+
+    return ValveModel(gain=float(gain), v_crack=float(params["v_crack"]), knee=float(params["knee_v"]),
+                      hysteresis=float(params["hysteresis_v"]))
+
+
+def _gains(params, published, alphas):
+    """Actuator slope per α: published nominal DC gain at 10°, Fig. 3 level at 20°, linear in α."""
+    from gustcli.rigs import saccon as rig
+
+    pn, cal = published["plant_nominal"], published["calibration"]
+    k10 = float(pn["num"][-1]) / float(pn["den"][-1])
+    span = float(cal["v_max"]) - float(params["v_crack"]) - 0.5 * float(params["knee_v"])
+    k20 = float(cal["cl_max"]) / span
+    ref = ((float(pn["alpha_deg"]), float(cal["alpha_deg"])), (k10, k20))
+    return {_akey(a): rig.interp_gain(float(a), *ref) for a in alphas}
+
+
+def acquire(params, inputs, ctx):
+    """Surrogate rig: forced-roll records per α and PRBS actuator experiments."""
+    import numpy as np
+    import pandas as pd
+
+    from gustcli.artefacts import Table
+    from gustcli.rigs import saccon as rig
+
+    pub = ctx.published
+    fs = float(pub["roll"]["fs_hz"])
+    dt = 1.0 / fs
+    amp = np.deg2rad(float(pub["roll"]["amp_deg"]))
+    alphas = [float(a) for a in params["alphas_deg"]]
+    seed = int(params["seed"])
+    dur = float(params["duration_s"])
+    models = _disturbance_models(params, pub, alphas, fs, amp)
+    gains = _gains(params, pub, alphas)
+    fr = np.random.default_rng([seed, 0])
+    four = {"freqs_hz": [float(f) for f in params["four_sine_hz"]],
+            "amps_rad": [float(np.deg2rad(a)) for a in params["four_sine_deg"]],
+            "phases_rad": [float(p) for p in fr.uniform(0.0, 2.0 * np.pi, len(params["four_sine_hz"]))]}
+    cases = [(PERIODIC.format(f=float(f)), float(f)) for f in pub["roll"]["freqs_hz"]] + [(RANDOM, None)]
+    frames = []
+    for ia, a in enumerate(alphas):
+        coef = models[_akey(a)]["coef"]
+        for ic, (case, f) in enumerate(cases):
+            lead = rig.lead_time(coef, f if f else 1.0)
+            n = int(round((lead + dur) * fs))
+            t = np.arange(n) * dt - lead
+            kin = rig.periodic_roll(t, f, amp) if f else rig.four_sine_roll(t, **four)
+            cl = rig.integrate_roll_model(t, kin, coef)
+            keep = t >= -1e-12
+            t, cl = t[keep], cl[keep]
+            kin = {k: v[keep] for k, v in kin.items()}
+            rng = np.random.default_rng([seed, 1, ia, ic])
+            phi_m = rig.measure(kin["phi"], np.deg2rad(float(params["phi_noise_deg"])), rng)
+            cl_m = rig.measure(cl, float(params["cl_noise"]), rng)
+            frames.append(pd.DataFrame({"t": np.round(t, 9), "alpha_deg": a, "case": case, "phi": kin["phi"],
+                                        "phidot": kin["phidot"], "phiddot": kin["phiddot"], "phi_meas": phi_m,
+                                        "cl_dist": cl, "cl_meas": cl_m}))
+        ctx.progress(0.5 * (ia + 1) / len(alphas))
+    roll = pd.concat(frames, ignore_index=True)
+
+    pn = pub["plant_nominal"]
+    q = int(params["prbs_decimate"])
+    n_p = int(round(float(params["prbs_duration_s"]) * fs))
+    nf, nlow = int(params["n_family"]), int(params["n_low_voltage"])
+    vmin, vmax = float(pub["calibration"]["v_min"]), float(pub["calibration"]["v_max"])
+    pframes, runs_meta = [], []
+    for ia, a in enumerate(alphas):
+        rng = np.random.default_rng([seed, 2, ia])
+        low = np.zeros(nf, dtype=bool)
+        low[rng.permutation(nf)[:nlow]] = True
+        for j in range(nf):
+            if low[j]:  # "a few outliers that occurred at low voltage levels" (sec. 4.2)
+                v_lo, v_hi = vmin, float(rng.uniform(vmin + 1.0, vmin + 2.0))
+            else:
+                v_lo, v_hi = float(rng.uniform(vmin, vmin + 2.0)), float(rng.uniform(vmax - 2.5, vmax))
+            g_j = gains[_akey(a)] * (1.0 + float(params["spread"]) * rng.standard_normal())
+            tau_j = 1.0 + float(params["spread"]) * rng.standard_normal()
+            dyn = rig.actuator_dynamics(pn["num"], pn["den"], dt, tau_j)
+            v, cl = rig.prbs_experiment(n_p, v_lo, v_hi, _valve(params, g_j), dyn, clock=int(params["prbs_clock"]),
+                                        nbits=int(params["prbs_nbits"]), seed=seed * 1000 + 37 * ia + j)
+            cl_m = rig.measure(cl, float(params["cl_noise"]), rng)
+            idx = slice(0, None, q)
+            pframes.append(pd.DataFrame({"t": np.round(np.arange(n_p)[idx] * dt, 9), "alpha_deg": a, "run": j,
+                                         "v": v[idx], "cl_meas": cl_m[idx]}))
+            runs_meta.append({"alpha_deg": a, "run": j, "v_lo": v_lo, "v_hi": v_hi, "low_voltage": bool(low[j]),
+                              "gain": g_j, "time_scale": tau_j})
+        ctx.progress(0.5 + 0.5 * (ia + 1) / len(alphas))
+    prbs_df = pd.concat(pframes, ignore_index=True)
+    meta = {"models": models, "gains": gains, "four_sine": four, "fs_hz": fs, "amp_rad": float(amp),
+            "valve": {k: float(params[k]) for k in ("v_crack", "knee_v", "hysteresis_v")},
+            "cl_noise": float(params["cl_noise"]), "phi_noise_deg": float(params["phi_noise_deg"])}
+    units = {"t": "s", "phi": "rad", "phidot": "rad/s", "phiddot": "rad/s^2", "phi_meas": "rad", "cl_dist": "1",
+             "cl_meas": "1", "alpha_deg": "deg"}
+    return {"roll": Table(roll, kind="timeseries", units=units, meta=meta),
+            "prbs": Table(prbs_df, kind="timeseries", units={"t": "s", "v": "V", "cl_meas": "1"},
+                          meta={"runs": runs_meta, "dt": dt * q})}
+
+
+def _sindy_columns(phi_meas, cl_meas, dt, cutoff_hz, trim_s):
+    """Columns of Θ (eq. 6) and Y = dC_l/dt (eq. 5) from one measured run.
+
+    φ and C_l pass through the *same* zero-phase low-pass (4th-order
+    Butterworth, forward-backward) and are then differentiated by central
+    differences, so that eq. 2 holds exactly for the filtered signals: a
+    different derivative filter on each side biases the weakly identifiable
+    C_l coefficient (its pole, 0.9 s⁻¹ at α = 10°, is far below the roll
+    frequencies).  ``trim_s`` is cut at both ends (filter transients).
+
+    Returns
+    -------
+    feats : dict
+        ``Cl``, ``phi``, ``phidot``, ``phiddot`` (shape (T',)).
+    y : ndarray, shape (T',)
+        dC_l/dt [1/s].
+    """
+    import numpy as np
+    from scipy import signal
+
+    sos = signal.butter(4, float(cutoff_hz), fs=1.0 / dt, output="sos")
+    phi = signal.sosfiltfilt(sos, phi_meas)
+    cl = signal.sosfiltfilt(sos, cl_meas)
+    phid = np.gradient(phi, dt)
+    k = slice(int(round(trim_s / dt)), phi.size - int(round(trim_s / dt)))
+    feats = {"Cl": cl[k], "phi": phi[k], "phidot": phid[k], "phiddot": np.gradient(phid, dt)[k]}
+    return feats, np.gradient(cl, dt)[k]
+
+
+def _kin_features(phi_meas, dt, cutoff_hz):
+    """φ, φ̇, φ̈ from a measured roll angle with the filter of :func:`_sindy_columns`."""
+    f, _ = _sindy_columns(phi_meas, phi_meas, dt, cutoff_hz, 0.0)
+    return {k: f[k] for k in ("phi", "phidot", "phiddot")}
+
+
+def identify_disturbance(params, inputs, ctx):
+    """SINDy (eqs. 1-7, Fig. 5) on the concatenated periodic runs at every α; validation correlations."""
+    import numpy as np
+    import pandas as pd
+
+    from gustcli.artefacts import Table
+    from gustcli.ident.sindy import correlation, fit_sindy
+    from gustcli.rigs import saccon as rig
+
+    roll = inputs["roll"].frame
+    pub = ctx.published
+    rows, vrows, est = [], [], []
+    alphas = sorted(roll["alpha_deg"].unique())
+    for ia, a in enumerate(alphas):
+        d = roll[roll["alpha_deg"] == a]
+        T, F, Y, S = [], {k: [] for k in ("Cl",) + rig.KINEMATIC_NAMES}, [], []
+        for i, f in enumerate(pub["roll"]["freqs_hz"]):
+            r = d[d["case"] == PERIODIC.format(f=float(f))]
+            t = r["t"].to_numpy()
+            feats, y = _sindy_columns(r["phi_meas"].to_numpy(), r["cl_meas"].to_numpy(), t[1] - t[0],
+                                      float(params["filter_hz"]), float(params["trim_s"]))
+            for k in F:
+                F[k].append(feats[k])
+            T.append(t[: y.size])
+            Y.append(y)
+            S.append(np.full(y.size, i))
+        # Y = dC_l/dt already formed (eq. 5), so the regression is on the target itself
+        res = fit_sindy(np.concatenate(T), {k: np.concatenate(v) for k, v in F.items()}, np.concatenate(Y),
+                        list(rig.LIBRARY), derivative=False, segment=np.concatenate(S),
+                        rss_tol=float(params["rss_tol"]))
+        pubm = next((pub[k] for k in ("eq9", "eq10") if float(pub[k]["alpha_deg"]) == float(a)), None)
+        for term, c in zip(res.terms, res.coef):
+            rows.append({"alpha_deg": float(a), "term": term, "coef": float(c),
+                         "published": float(pubm.get(term, 0.0)) if pubm else np.nan,
+                         "threshold": float(res.threshold), "r2": float(res.r2)})
+        coef = {t: float(c) for t, c in zip(res.terms, res.coef) if c != 0.0}
+        for case in [PERIODIC.format(f=f) for f in (0.5, 1.0, 1.5, 2.0)] + [RANDOM]:
+            r = d[d["case"] == case]
+            t = r["t"].to_numpy()
+            kin = _kin_features(r["phi_meas"].to_numpy(), t[1] - t[0], float(params["filter_hz"]))
+            y = r["cl_meas"].to_numpy()
+            yhat = rig.integrate_roll_model(t, kin, coef, cl0=float(np.mean(y[:20])))
+            pv = next((v["correlation"] for v in pub.get("sindy_validation", [])
+                       if float(v["alpha_deg"]) == float(a) and v["case"] == case), np.nan)
+            vrows.append({"alpha_deg": float(a), "case": case, "correlation": correlation(y, yhat),
+                          "published": float(pv), "training": case != RANDOM})
+            if float(a) == 10.0 and case in (PERIODIC.format(f=1.5), RANDOM):
+                est.append(pd.DataFrame({"t": t, "alpha_deg": float(a), "case": case, "cl_meas": y, "cl_model": yhat}))
+        ctx.progress((ia + 1) / len(alphas))
+    out = {"sindy": Table(pd.DataFrame(rows), units={"coef": "1/s per unit term"}),
+           "validation": Table(pd.DataFrame(vrows))}
+    out["estimates"] = Table(pd.concat(est, ignore_index=True) if est else pd.DataFrame({"t": []}),
+                             kind="timeseries")
+    return out
+
+
+def _tf_of_member(A, B, C, D, dt):
+    from gustcli.synth import inversion as inv
+
+    return inv.ss_to_tf(inv.d2c_zoh(A, B, C, D, dt))
+
+
+def identify_plant(params, inputs, ctx):
+    """PEM family of third-order plants at one α (sec. 4.2), outliers flagged, inliers averaged (Fig. 7)."""
+    import numpy as np
+    import pandas as pd
+    import control
+
+    from gustcli.artefacts import Arrays, Table
+    from gustcli.errors import InputError, NumericalError
+    from gustcli.ident.api import identify_run
+    from gustcli.ident.sets import deviation_statistic, flag_outliers
+
+    alpha = float(params["alpha_deg"])  # fan-out row
+    prbs_t = inputs["prbs"]
+    df = prbs_t.frame
+    d = df[df["alpha_deg"] == alpha]
+    if d.empty:
+        raise InputError(f"no PRBS runs at alpha_deg = {alpha}")
+    runs_meta = {m["run"]: m for m in prbs_t.meta["runs"] if float(m["alpha_deg"]) == alpha}
+    order = int(params["order"])
+    models, labels = [], []
+    for j, r in d.groupby("run", sort=True):
+        t = r["t"].to_numpy()
+        m = identify_run(t, r["v"].to_numpy()[:, None], r["cl_meas"].to_numpy()[:, None], order=order,
+                         delays=[0], holdout=float(params["holdout"]))
+        models.append(m)
+        labels.append(f"run{int(j):02d}")
+        ctx.progress(0.9 * len(models) / d["run"].nunique())
+    dt = float(models[0].dt)
+    freq = np.geomspace(0.1, 0.45 / dt, 200)
+    G = np.stack([m.freqresp(freq) for m in models])
+    band = freq <= float(params.get("outlier_band_hz", 15.0))  # PRBS-excited band, above the plant bandwidth
+    outlier = flag_outliers(G[:, band], threshold=float(params.get("outlier_threshold", 0.2)))
+    dev = deviation_statistic(G[:, band])
+    # Nominal: average of the inlier models (sec. 4.2), here coefficient-wise on their
+    # continuous transfer functions (monic denominators of the same order).
+    nums, dens, fam = [], [], []
+    for k, m in enumerate(models):
+        rec = {"alpha_deg": alpha, "run": int(k), "outlier": bool(outlier[k]), "deviation": float(dev[k]),
+               "fit_pct": float(m.fit[0]), **{x: runs_meta.get(k, {}).get(x, np.nan) for x in ("v_lo", "v_hi")},
+               "low_voltage": bool(runs_meta.get(k, {}).get("low_voltage", False))}
+        try:
+            g = _tf_of_member(m.A, m.B, m.C, m.D, dt)
+            num, den = np.ravel(g.num[0][0]), np.ravel(g.den[0][0])
+            num = np.concatenate([np.zeros(order + 1 - num.size), num])
+            z = np.roots(np.trim_zeros(num, "f"))
+            rhp = z[(z.real > 0) & (np.abs(z) < 0.5 * np.pi / dt)]
+            rec.update(dc_gain=float(num[-1] / den[-1]), rhp_zero=float(rhp.real.min()) if rhp.size else np.nan)
+            if not outlier[k]:
+                nums.append(num)
+                dens.append(den)
+        except NumericalError:
+            rec.update(dc_gain=float(np.real(G[k, 0, 0, 0])), rhp_zero=np.nan)
+            if not outlier[k]:
+                outlier[k] = True  # no continuous equivalent: cannot enter the average
+                rec["outlier"] = True
+        fam.append(rec)
+    if not nums:
+        raise NumericalError(f"alpha {alpha}: no inlier model with a continuous equivalent")
+    num_n, den_n = np.mean(nums, axis=0), np.mean(dens, axis=0)
+    nom_c = control.tf(num_n, den_n)
+    nom_d = control.ss(control.sample_system(nom_c, dt, method="zoh"))
+    n = order
+    A = np.stack([m.A for m in models] + [np.asarray(nom_d.A)])
+    B = np.stack([m.B for m in models] + [np.asarray(nom_d.B)])
+    C = np.stack([m.C for m in models] + [np.asarray(nom_d.C)])
+    D = np.stack([m.D for m in models] + [np.asarray(nom_d.D)])
+    N = A.shape[0]
+    arrays = {"A": A.reshape(N, n, n), "B": B.reshape(N, n, 1), "C": C.reshape(N, 1, n), "D": D.reshape(N, 1, 1),
+              "dt": np.array(dt), "delay": np.zeros((N, 1), dtype=np.int64),
+              "u_mean": np.array([[m.u_mean[0]] for m in models] + [[0.0]]),
+              "y_mean": np.array([[m.y_mean[0]] for m in models] + [[0.0]]),
+              "inputs": np.array(["valve_v"]), "outputs": np.array(["cl"]),
+              "runs": np.array(labels + ["nominal"]), "fit": np.array([[m.fit[0]] for m in models] + [[np.nan]]),
+              "nominal": np.array(N - 1), "outlier": np.concatenate([outlier, [False]]).astype(bool),
+              "nominal_num": num_n, "nominal_den": den_n, "alpha_deg": np.array(alpha)}
+    return {"models": Arrays(arrays, kind="modelset", meta={"alpha_deg": alpha}),
+            "family": Table(pd.DataFrame(fam))}
+
+
+def _nominal_of(plants, alpha):
+    import numpy as np
+
+    from gustcli.errors import InputError
+
+    for g in plants:
+        if float(np.asarray(g.artefact["alpha_deg"])) == float(alpha):
+            return np.asarray(g.artefact["nominal_num"]), np.asarray(g.artefact["nominal_den"])
+    raise InputError(f"no identified plant family at alpha_deg = {alpha}")
+
+
+def _sindy_coef(sindy_frame, alpha):
+    d = sindy_frame[sindy_frame["alpha_deg"] == float(alpha)]
+    return {t: float(c) for t, c in zip(d["term"], d["coef"]) if c != 0.0}
+
+
+def synthesize(params, inputs, ctx):
+    """Feedforward controller (sec. 3, Fig. 4): inverted minimum-phase nominal, G_f, PD tuned at α = 10°."""
+    import numpy as np
+    import control
+
+    from gustcli.artefacts import Arrays
+    from gustcli.synth import inversion as inv
+
+    a0 = float(params["design_alpha_deg"])
+    num, den = _nominal_of(inputs["plants"], a0)
+    gp = control.tf(num, den)
+    g_mp, g_ap = inv.allpass_factor(gp)
+    g_f = inv.butterworth_lowpass(int(params["lowpass_order"]), float(params["lowpass_hz"]))
+    g_kin = inv.butterworth_lowpass(2, float(params["kinematic_hz"]))
+    coef = _sindy_coef(inputs["sindy"].frame, a0)
+    # linear part of the disturbance model: (ξ_φ + ξ_φ̇ s + ξ_φ̈ s²) / (s - ξ_Cl)
+    gd = control.tf([coef.get("phiddot", 0.0), coef.get("phidot", 0.0), coef.get("phi", 0.0)],
+                    [1.0, -coef.get("Cl", 0.0)])
+    f = np.asarray(params["design_freqs_hz"], dtype=float)
+    w = np.abs(np.array([complex(gd(2j * np.pi * fi)) for fi in f])) ** 2
+    kp, kd, resid = inv.tune_pd(g_ap * g_f * g_kin, f, w)
+    K = inv.feedforward_controller(g_mp, g_f, kp, kd)
+
+    def nd(g):
+        return np.ravel(g.num[0][0]).astype(float), np.ravel(g.den[0][0]).astype(float)
+
+    arr = {}
+    for name, g in (("K", K), ("g_mp", g_mp), ("g_ap", g_ap), ("g_f", g_f), ("g_p", gp), ("g_d", gd)):
+        arr[f"{name}_num"], arr[f"{name}_den"] = nd(g)
+    arr.update(kp=np.array(kp), kd=np.array(kd), kinematic_hz=np.array(float(params["kinematic_hz"])),
+               design_alpha_deg=np.array(a0), rhp_zeros=np.real(inv.rhp_zeros(gp)),
+               design_freqs_hz=f, design_residual=np.abs(resid),
+               proper=np.array(inv.is_proper(K)), stable=np.array(bool(np.all(np.real(K.poles()) < 0))))
+    return {"controller": Arrays(arr, meta={"design_alpha_deg": a0})}
+
+
+def simulate(params, inputs, ctx):
+    """Controlled runs through the rig (noise, hysteresis, α-dependent effectors) and the linear prediction."""
+    import numpy as np
+    import pandas as pd
+    import control
+
+    from gustcli.artefacts import Table
+    from gustcli.rigs import saccon as rig
+    from gustcli.synth import inversion as inv
+
+    roll = inputs["roll"]
+    meta = roll.meta
+    frame = roll.frame
+    c = inputs["controller"]
+    dt = 1.0 / float(meta["fs_hz"])
+    K = control.tf(c["K_num"], c["K_den"])
+    K_sos = inv.discretise_sos(K, dt)
+    svf = inv.kinematic_filter(float(c["kinematic_hz"]))
+    k_model = float(c["g_p_num"][-1] / c["g_p_den"][-1])
+    a0 = float(c["design_alpha_deg"])
+    v = meta["valve"]
+    ctrl_valve = rig.ValveModel(gain=float(meta["gains"][_akey(a0)]), v_crack=v["v_crack"], knee=v["knee_v"],
+                                hysteresis=v["hysteresis_v"])
+    pn = ctx.published["plant_nominal"]
+    dyn = rig.actuator_dynamics(pn["num"], pn["den"], dt)
+    frames = []
+    jobs = [(float(a), m) for a in params["alphas_deg"] for m in params["manoeuvres"]]
+    for i, (a, case) in enumerate(jobs):
+        r = frame[(frame["alpha_deg"] == a) & (frame["case"] == case)]
+        t = r["t"].to_numpy()
+        coef_hat = _sindy_coef(inputs["sindy"].frame, a)
+        # controller: kinematic filter -> SINDy estimate ΔĈ_l-d -> K (Fig. 4) -> valves
+        kin_m = inv.run_kinematic_filter(svf, r["phi_meas"].to_numpy(), dt)
+        d_hat = rig.integrate_roll_model(t, kin_m, coef_hat)
+        u = inv.run_sos(K_sos, d_hat)
+        vl, vr = rig.valve_commands(u, k_model, ctrl_valve)
+        true_valve = rig.ValveModel(gain=float(meta["gains"][_akey(a)]), v_crack=v["v_crack"], knee=v["knee_v"],
+                                    hysteresis=v["hysteresis_v"])
+        cl_act = rig.actuator_response(vl, vr, true_valve, dyn)
+        rng = np.random.default_rng([int(params["seed"]), i])
+        cl_ctrl = rig.measure(r["cl_dist"].to_numpy() + cl_act, float(meta["cl_noise"]), rng)
+        # linear prediction (no noise, no valve nonlinearity): Ĝ_d φ + Ĝ_p,nom(α) K Ĝ_d φ
+        kin_true = {k: r[k].to_numpy() for k in rig.KINEMATIC_NAMES}
+        d_model = rig.integrate_roll_model(t, kin_true, coef_hat)
+        u_clean = inv.run_sos(K_sos, rig.integrate_roll_model(t, inv.run_kinematic_filter(svf, kin_true["phi"], dt),
+                                                              coef_hat))
+        num_a, den_a = _nominal_of(inputs["plants"], a)
+        pred = d_model + inv.run_sos(inv.discretise_sos(control.tf(num_a, den_a), dt), u_clean)
+        frames.append(pd.DataFrame({"t": t, "alpha_deg": a, "case": case, "phi_meas": r["phi_meas"].to_numpy(),
+                                    "cl_uncontrolled": r["cl_meas"].to_numpy(), "cl_controlled": cl_ctrl,
+                                    "cl_predicted": pred, "cl_actuator": cl_act, "u_demand": u,
+                                    "v_left": vl, "v_right": vr}))
+        ctx.progress((i + 1) / len(jobs))
+    return {"timeseries": Table(pd.concat(frames, ignore_index=True), kind="timeseries",
+                                units={"t": "s", "u_demand": "V", "v_left": "V", "v_right": "V"})}
+
+
+def _published_result(pub, alpha, case):
+    for r in pub.get("results", []):
+        if float(r["alpha_deg"]) == float(alpha) and r["manoeuvre"] == case:
+            return r
+    return {}
+
+
+def _hf_rms(x, dt, f_hz):
+    """r.m.s. above ``f_hz`` (4th-order Butterworth high-pass, zero phase)."""
+    from scipy import signal
+
+    from gustcli.evaluate.metrics import rms
+
+    sos = signal.butter(4, f_hz, "highpass", fs=1.0 / dt, output="sos")
+    return rms(signal.sosfiltfilt(sos, x))
+
+
+def evaluate(params, inputs, ctx):
+    """r.m.s. of ΔC_l uncontrolled / controlled / predicted and reduction factors (sec. 5)."""
+    import numpy as np
+    import pandas as pd
+
+    from gustcli.artefacts import Table
+    from gustcli.evaluate.metrics import reduction_factor, rms
+
+    df = inputs["runs"].frame
+    pub = ctx.published
+    name = ctx.campaign.get("name", "saccon")
+    rows = []
+    for (a, case), r in df.groupby(["alpha_deg", "case"], sort=False):
+        r = r[r["t"] >= float(params["skip_s"])]
+        p = _published_result(pub, a, case)
+        ru = rms(r["cl_uncontrolled"].to_numpy(), remove_mean=True)
+        rc = rms(r["cl_controlled"].to_numpy(), remove_mean=True)
+        rp = rms(r["cl_predicted"].to_numpy(), remove_mean=True)
+        dt = float(r["t"].iloc[1] - r["t"].iloc[0])
+        lab = f"alpha={a:g} {case}"
+        pf = p["uncontrolled"] / p["controlled"] if "controlled" in p else np.nan
+        rows += [
+            (name, lab, "cl_rms_uncontrolled", ru, "1", p.get("uncontrolled", np.nan)),
+            (name, lab, "cl_rms_controlled", rc, "1", p.get("controlled", np.nan)),
+            (name, lab, "cl_rms_predicted", rp, "1", p.get("predicted", np.nan)),
+            (name, lab, "rms_reduction_factor", reduction_factor(ru, rc), "1", pf),
+            (name, lab, "rms_reduction_factor_predicted", reduction_factor(ru, rp), "1",
+             p["uncontrolled"] / p["predicted"] if "predicted" in p else np.nan),
+            (name, lab, "cl_rms_above_3hz_uncontrolled", _hf_rms(r["cl_uncontrolled"].to_numpy(), dt, 3.0), "1",
+             np.nan),
+            (name, lab, "cl_rms_above_3hz_controlled", _hf_rms(r["cl_controlled"].to_numpy(), dt, 3.0), "1", np.nan),
+            (name, lab, "valve_v_rms", rms(np.abs(r["v_left"].to_numpy() - r["v_right"].to_numpy())), "V", np.nan),
+            (name, lab, "valve_saturation_pct",
+             100.0 * float(np.mean(np.maximum(r["v_left"], r["v_right"]) >= float(params.get("v_max", 10.0)) - 1e-9)),
+             "%", np.nan),
+        ]
+    frame = pd.DataFrame(rows, columns=["campaign", "case", "metric", "value", "unit", "published"])
+    return {"metrics": Table(frame, kind="metrics")}
+
+
+def _family_figure(plants, alpha, published, number):
+    """Bode plot of the plant family at one α, outliers dashed, nominal heavy dashed (Fig. 7b)."""
+    import numpy as np
+    import control
+
+    from gustcli.ident.freqresp import freqresp_modelset
+    from gustcli.report.figures import from_matplotlib
+    from gustcli.report.style import log_freq_axis, new_figure, style_context
+
+    g = next(x.artefact for x in plants if float(np.asarray(x.artefact["alpha_deg"])) == float(alpha))
+    dt = float(g["dt"])
+    f = np.geomspace(0.1, min(30.0, 0.45 / dt), 200)
+    G = freqresp_modelset(g["A"], g["B"], g["C"], g["D"], dt, f)[:, :, 0, 0]
+    out = np.asarray(g["outlier"])
+    nom = int(g["nominal"])
+    pn = published["plant_nominal"]
+    Gp = np.array([complex(control.tf(pn["num"], pn["den"])(2j * np.pi * fi)) for fi in f])
+    with style_context():
+        fig, (ax1, ax2) = new_figure((8.0, 5.6), nrows=2, sharex=True)
+        for k in range(G.shape[0]):
+            if k == nom:
+                continue
+            kw = dict(color="#d55e00", ls="--", lw=1.0) if out[k] else dict(color="0.6", lw=0.8)
+            ax1.loglog(f, np.abs(G[k]), **kw)
+            ax2.semilogx(f, np.degrees(np.unwrap(np.angle(G[k]))), **kw)
+        ax1.loglog(f, np.abs(G[nom]), color="k", ls="--", lw=2.2, label="nominal (inlier average)")
+        ax2.semilogx(f, np.degrees(np.unwrap(np.angle(G[nom]))), color="k", ls="--", lw=2.2)
+        if float(pn["alpha_deg"]) == float(alpha):
+            ax1.loglog(f, np.abs(Gp), color="#0072b2", ls=":", lw=1.8, label="published nominal (sec. 4.2)")
+            ax2.semilogx(f, np.degrees(np.unwrap(np.angle(Gp))), color="#0072b2", ls=":", lw=1.8)
+        ax1.plot([], [], color="0.6", lw=0.8, label="family members")
+        ax1.plot([], [], color="#d55e00", ls="--", lw=1.0, label=f"outliers ({int(out.sum())})")
+        ax1.set_ylabel("|C_l / V| [1/V]")
+        ax2.set_ylabel("Phase [deg]")
+        log_freq_axis(ax2)
+        ax1.legend(loc="lower left")
+    return from_matplotlib(fig, number=number, paper_ref="Fig. 7b",
+                           caption=f"Family of {G.shape[0] - 1} identified third-order plants at α = {alpha:g}° "
+                                   "(valve voltage to C_l), outliers dashed, nominal heavy dashed.",
+                           alt=f"Bode magnitude and phase of {G.shape[0] - 1} models; {int(out.sum())} outliers "
+                               "at low valve voltage lie well below the others.")
+
+
+def report(params, inputs, ctx):
+    """Report page: sec. 5 tables, SINDy coefficients vs eqs. 9-10, Fig. 7b family, Figs. 6, 8, 9 histories."""
+    import numpy as np
+    import pandas as pd
+
+    from gustcli.report.figures import time_history
+    from gustcli.report.model import HeadlineRow, Note, ReportTable, pair
+    from gustcli.rigs.saccon import LIBRARY
+    from gustcli.stages.reporting import campaign_model, report_outputs
+
+    pub = ctx.published
+    name = ctx.campaign.get("name", "saccon")
+    met = inputs["metrics"].frame
+    sindy = inputs["sindy"].frame
+    val = inputs["validation"].frame
+    ctrl = inputs["controller"]
+    plants = inputs["plants"]
+    tol = float(params.get("tolerance", 0.25))
+
+    def m(case, metric):
+        hit = met[(met["case"] == case) & (met["metric"] == metric)]
+        return float(hit["value"].iloc[0]) if len(hit) else None
+
+    def nz(x):
+        return None if x is None or (isinstance(x, float) and np.isnan(x)) else x
+
+    # --- Table 1: sec. 5 results ------------------------------------------------------
+    rows = []
+    cases = list(dict.fromkeys(met["case"]))
+    for case in cases:
+        a = float(case.split()[0].split("=")[1])
+        man = case.split(" ", 1)[1]
+        p = _published_result(pub, a, man)
+        pf = p["uncontrolled"] / p["controlled"] if "controlled" in p else None
+        rows.append([f"{a:g}", man, pair(p.get("uncontrolled"), m(case, "cl_rms_uncontrolled")),
+                     pair(p.get("controlled"), m(case, "cl_rms_controlled")),
+                     pair(p.get("predicted"), m(case, "cl_rms_predicted")),
+                     pair(pf, m(case, "rms_reduction_factor")),
+                     m(case, "cl_rms_above_3hz_uncontrolled"), m(case, "cl_rms_above_3hz_controlled"),
+                     m(case, "valve_saturation_pct")])
+    t1 = ReportTable(number=1, caption="r.m.s. of ΔC_l without and with feedforward control, and the linear-model "
+                     "prediction (after the first seconds of each record); reduction factor = uncontrolled / controlled.",
+                     columns=["α [deg]", "manoeuvre", "uncontrolled", "controlled", "predicted", "reduction factor",
+                              "r.m.s. > 3 Hz, uncontrolled", "r.m.s. > 3 Hz, controlled", "valve at 10 V [%]"],
+                     rows=rows, paper_ref="secs. 5.1-5.2, Figs. 8-9",
+                     paired=["uncontrolled", "controlled", "predicted", "reduction factor"],
+                     formats={"uncontrolled": ".4f", "controlled": ".4f", "predicted": ".4f",
+                              "reduction factor": ".2f", "r.m.s. > 3 Hz, uncontrolled": ".4f",
+                              "r.m.s. > 3 Hz, controlled": ".4f", "valve at 10 V [%]": ".1f"},
+                     tolerance=tol,
+                     note="The uncontrolled 1 Hz levels are inputs of the surrogate (the disturbance amplitude is "
+                          "scaled to them at 5° and 15°; eq. 9 gives 0.00665 at 10° unscaled) and so agree by "
+                          "construction. The pseudo-random uncontrolled levels follow from the assumed four-sine "
+                          "manoeuvre; everything in the controlled and predicted columns comes out of the method.")
+
+    # --- Table 2: SINDy coefficients ------------------------------------------------------
+    def coef(a, term):
+        d = sindy[(sindy["alpha_deg"] == a) & (sindy["term"] == term)]
+        return float(d["coef"].iloc[0]) if len(d) else None
+
+    rig_models = inputs["rig"].meta["models"] if "rig" in inputs else {}
+
+    def truth(a, term):
+        return rig_models.get(_akey(a), {}).get("coef", {}).get(term, 0.0) if rig_models else None
+
+    rows2 = []
+    for term in LIBRARY:
+        rows2.append([term, pair(pub["eq9"].get(term, 0.0), coef(10.0, term)),
+                      pair(pub["eq10"].get(term, 0.0), coef(20.0, term)), coef(5.0, term), truth(5.0, term),
+                      coef(15.0, term), truth(15.0, term)])
+    t2 = ReportTable(number=2, caption="SINDy coefficients of dC_l/dt (library of eq. 6, threshold loop of Fig. 5) "
+                     "identified from the concatenated 0.5-2 Hz periodic runs; φ in rad.",
+                     columns=["term", "α = 10° (eq. 9)", "α = 20° (eq. 10)", "α = 5° identified", "α = 5° rig",
+                              "α = 15° identified", "α = 15° rig"], rows=rows2, paper_ref="eqs. 8-10",
+                     paired=["α = 10° (eq. 9)", "α = 20° (eq. 10)"], tolerance=0.05,
+                     formats={c: ".4g" for c in ["α = 10° (eq. 9)", "α = 20° (eq. 10)", "α = 5° identified",
+                                                  "α = 5° rig", "α = 15° identified", "α = 15° rig"]},
+                     note="At 5° and 15° the paper gives no model; the 'rig' columns are the surrogate's own "
+                          "coefficients (eq. 9 scaled at 5°, the midpoint of eqs. 9 and 10 scaled at 15°, both to "
+                          "the published 1 Hz uncontrolled r.m.s.), not published values.")
+
+    # --- Table 3: validation correlations ------------------------------------------------
+    rows3 = [[f"{r.alpha_deg:g}", r.case, "training" if r.training else "validation",
+              pair(nz(r.published), r.correlation)] for r in val.itertuples()]
+    t3 = ReportTable(number=3, caption="Correlation coefficient between the SINDy model estimate (integrated from "
+                     "the measured roll angle) and the measured roll moment.", columns=["α [deg]", "run", "role",
+                                                                                       "correlation"],
+                     rows=rows3, paper_ref="sec. 4.1, Fig. 6", paired=["correlation"], formats={"correlation": ".4f"},
+                     tolerance=0.01)
+
+    # --- Table 4: plant families -----------------------------------------------------------
+    pn = pub["plant_nominal"]
+    k_pub = pn["num"][-1] / pn["den"][-1]
+    rows4 = []
+    for g in plants:
+        A = g.artefact
+        a = float(np.asarray(A["alpha_deg"]))
+        num, den = np.asarray(A["nominal_num"]), np.asarray(A["nominal_den"])
+        z = np.roots(np.trim_zeros(num, "f"))
+        rz = z[z.real > 0].real
+        poles = np.roots(den)
+        is_pub = a == float(pn["alpha_deg"])
+        rows4.append([f"{a:g}", int(len(A["runs"]) - 1), int(np.asarray(A["outlier"]).sum()),
+                      pair(k_pub if is_pub else None, float(num[-1] / den[-1])),
+                      pair(float(pn["rhp_zero"]) if is_pub else None, float(rz.min()) if rz.size else None),
+                      ", ".join(f"{p.real:.1f}{p.imag:+.1f}j" if abs(p.imag) > 1e-9 else f"{p.real:.1f}"
+                                for p in sorted(poles, key=lambda x: (x.real, x.imag)))])
+    pub_poles = ", ".join(f"{p.real:.1f}{p.imag:+.1f}j" if abs(p.imag) > 1e-9 else f"{p.real:.1f}"
+                          for p in sorted(np.roots(pn["den"]), key=lambda x: (x.real, x.imag)))
+    t4 = ReportTable(number=4, caption="PEM families of third-order actuator plants (valve voltage -> C_l) from PRBS "
+                     "runs at 2-10 V; outliers flagged by the median relative magnitude deviation, nominal = average "
+                     "of the inlier transfer-function coefficients.",
+                     columns=["α [deg]", "models", "outliers", "nominal DC gain [1/V]", "RHP zero [1/s]",
+                              "nominal poles [1/s]"], rows=rows4, paper_ref="sec. 4.2, Fig. 7",
+                     paired=["nominal DC gain [1/V]", "RHP zero [1/s]"], tolerance=0.15,
+                     formats={"nominal DC gain [1/V]": ".3e", "RHP zero [1/s]": ".1f"},
+                     note=f"Published nominal poles at 10°: {pub_poles}.")
+
+    # --- Table 5: controller --------------------------------------------------------------
+    rz = np.asarray(ctrl["rhp_zeros"])
+    t5 = ReportTable(number=5, caption="Feedforward controller K = -G_mp^-1 · PD · G_f designed on the α = 10° "
+                     "nominal (Fig. 4).", columns=["quantity", "value"], rows=[
+                         ["RHP zero moved to the all-pass part [1/s]", float(rz.min()) if rz.size else None],
+                         ["equivalent delay 2/z [s] (published ≈ 0.022)", 2.0 / float(rz.min()) if rz.size else None],
+                         ["K_p", float(ctrl["kp"])], ["K_d [s]", float(ctrl["kd"])],
+                         ["G_f", f"Butterworth low-pass, order {len(ctrl['g_f_den']) - 1}"],
+                         ["|1 - G_ap G_f G_kin PD| at 0.5/1/1.5/2 Hz",
+                          " / ".join(f"{x:.3f}" for x in np.asarray(ctrl["design_residual"]))],
+                         ["K proper", str(bool(ctrl["proper"]))], ["K stable", str(bool(ctrl["stable"]))]],
+                     paper_ref="secs. 3, 5", formats={"value": ".4g"})
+
+    # --- figures -----------------------------------------------------------------------------
+    figs = [_family_figure(plants, 10.0, pub, 1)]
+    est = inputs["estimates"].frame if "estimates" in inputs else None
+    n = 2
+    if est is not None and len(est):
+        for case, sub in ("periodic 1.5 Hz", "c"), ("pseudo-random", "d"):
+            e = est[est["case"] == case]
+            e = e[e["t"] <= float(params.get("plot_s", 10.0))]
+            figs.append(time_history(e["t"].to_numpy(), {"measured": e["cl_meas"].to_numpy(),
+                                                         "SINDy model": e["cl_model"].to_numpy()},
+                                     number=n, caption=f"Disturbance model estimate vs measured C_l at α = 10°, "
+                                                      f"{case}.", paper_ref=f"Fig. 6{sub}", ylabel="C_l [1]"))
+            n += 1
+    runs = inputs["runs"].frame
+    for man, figref in (("periodic 1 Hz", "Fig. 8"), ("pseudo-random", "Fig. 9")):
+        for sub, a in zip("abc", (5.0, 10.0, 15.0)):
+            r = runs[(runs["alpha_deg"] == a) & (runs["case"] == man)]
+            if r.empty:
+                continue
+            t0 = float(params.get("plot_from_s", 2.0))
+            r = r[(r["t"] >= t0) & (r["t"] <= t0 + float(params.get("plot_s", 10.0)))]
+            figs.append(time_history(r["t"].to_numpy(), {
+                "uncontrolled": r["cl_uncontrolled"].to_numpy() - r["cl_uncontrolled"].mean(),
+                "controlled": r["cl_controlled"].to_numpy() - r["cl_controlled"].mean(),
+                "predicted": r["cl_predicted"].to_numpy() - r["cl_predicted"].mean()},
+                number=n, caption=f"ΔC_l at α = {a:g}°, {man}: uncontrolled, controlled (surrogate rig with "
+                                  "noise, hysteresis and α-dependent effectors) and the linear-model prediction.",
+                paper_ref=f"{figref}{sub}", ylabel="ΔC_l [1]"))
+            n += 1
+
+    # --- headline ------------------------------------------------------------------------------
+    head = []
+    for a, man in ((10.0, "periodic 1 Hz"), (10.0, "pseudo-random"), (5.0, "periodic 1 Hz"), (15.0, "periodic 1 Hz")):
+        case = f"alpha={a:g} {man}"
+        p = _published_result(pub, a, man)
+        head.append(HeadlineRow(f"controlled r.m.s. ΔC_l, α = {a:g}°, {man}", p.get("controlled"),
+                                m(case, "cl_rms_controlled"), "", tol, "rel", p.get("source", "")))
+    p = _published_result(pub, 10.0, "periodic 1 Hz")
+    head.append(HeadlineRow("predicted r.m.s. ΔC_l, α = 10°, periodic 1 Hz", p.get("predicted"),
+                            m("alpha=10 periodic 1 Hz", "cl_rms_predicted"), "", tol, "rel", p.get("source", "")))
+    for v in pub.get("sindy_validation", []):
+        hit = val[(val["alpha_deg"] == float(v["alpha_deg"])) & (val["case"] == v["case"])]
+        head.append(HeadlineRow(f"SINDy correlation, α = {v['alpha_deg']:g}°, {v['case']}", v["correlation"],
+                                float(hit["correlation"].iloc[0]) if len(hit) else None, "", 0.01, "abs",
+                                v["source"]))
+    head.append(HeadlineRow("RHP zero of the nominal plant, α = 10°", float(pn["rhp_zero"]),
+                            float(rz.min()) if rz.size else None, "1/s", 0.1, "rel", pn["source"]))
+
+    # --- notes (numbers from this run) --------------------------------------------------------
+    c10 = m("alpha=10 periodic 1 Hz", "cl_rms_controlled")
+    c5 = m("alpha=5 periodic 1 Hz", "cl_rms_controlled")
+    hf15u = m("alpha=15 periodic 1 Hz", "cl_rms_above_3hz_uncontrolled")
+    hf15c = m("alpha=15 periodic 1 Hz", "cl_rms_above_3hz_controlled")
+    sat15 = m("alpha=15 periodic 1 Hz", "valve_saturation_pct")
+    rr15u = m("alpha=15 pseudo-random", "cl_rms_uncontrolled")
+    notes = [
+        Note("How the surrogate is built", params.get("rig_note", "") or (
+            "Disturbance: the SINDy form of eqs. 1-2 with the published coefficients, eq. 9 at 10° and eq. 10 at "
+            "20° unchanged; at 5° eq. 9 with its input matrix B scaled, at 15° the coefficient-wise midpoint of "
+            "eqs. 9 and 10 with B scaled, both to the published 1 Hz uncontrolled r.m.s. (0.0047, 0.0122). "
+            "Effectors: proportional valve with play hysteresis and a cracking knee (shape of Fig. 3, width "
+            "assumed), linear part with the published nominal dynamics (RHP zero 89 1/s) and a slope equal to "
+            "the published DC gain at 10° and to the Fig. 3 level (0.015 at 10 V) at 20°, linear in α in "
+            "between and below (an assumption: the paper gives no effector data at 5° and 15°). 20 PRBS "
+            "experiments per α between 2 and 10 V, a few confined to 2-4 V, with a 3 % experiment-to-experiment "
+            "spread. Sensor noise (assumed, not published): 0.05° on the roll angle, 0.0005 on C_l. The "
+            "four-sine manoeuvre's frequencies and amplitudes are not published; the rig's choice is in the "
+            "campaign file."), ["Table 1", "Table 2", "Table 4"]),
+        Note("Where the reproduction departs from the paper", (
+            f"The controlled r.m.s. at 10°, 1 Hz is {c10:.4f} against 0.0016 measured: the surrogate's residual "
+            "is its linear-model residual plus sensor noise, valve hysteresis and the gap between the identified "
+            "and true plant; the real rig also has unmodelled unsteady aerodynamics and actuator-disturbance "
+            "interaction that the superposition assumption of sec. 3 ignores, which the surrogate cannot have. "
+            f"At 5° the paper's controller barely helps (0.0047 -> 0.0037) while the surrogate reaches {c5:.4f}: "
+            "the paper attributes the loss to measurement noise amplified by the controller at low signal-to-"
+            "noise ratio; with the assumed noise levels the surrogate's noise path is too weak to reproduce that, "
+            "and we did not raise the noise to match. "
+            f"At 15° the surrogate's controller does excite high frequencies in the periodic case (r.m.s. above "
+            f"3 Hz {hf15c:.4f} controlled vs {hf15u:.4f} uncontrolled) because the valves saturate at 10 V for "
+            f"{sat15:.1f} % of the time (the 15° disturbance exceeds the effectors' authority); the spikes of "
+            f"Fig. 9c in the pseudo-random case are not reproduced (uncontrolled r.m.s. {rr15u:.4f} vs 0.0083 "
+            "published, the assumed four-sine manoeuvre is milder at 15°)."), ["Table 1", "Figure 6", "Figure 9"]),
+        Note("SINDy on in-class data", (
+            "The surrogate's disturbance is exactly of the SINDy model class, so the identification recovers eqs. "
+            "9 and 10 to within a few per cent and the validation correlations are limited only by sensor noise; "
+            "the published pseudo-random correlation (0.9253) reflects dynamics outside the model class that the "
+            "surrogate does not contain. Eq. 10 taken literally (φ in rad) gives a 1 Hz r.m.s. near 0.17, about 14 "
+            "times the 15° level: either the separated-flow moment really is that large or the published "
+            "coefficients use other units; the rig uses it as printed, only for identification. Derivatives are "
+            "formed after one common zero-phase low-pass on φ and C_l, since mismatched derivative filters biased "
+            "the C_l coefficient at 10° by ~12 %."), ["Table 2", "Table 3"]),
+    ]
+    # --- long metrics --------------------------------------------------------------------------
+    extra = []
+    for r in sindy.itertuples():
+        extra.append((name, f"alpha={r.alpha_deg:g} {r.term}", "sindy_coef", float(r.coef), "1/s per unit term",
+                      float(r.published)))
+    for r in val.itertuples():
+        extra.append((name, f"alpha={r.alpha_deg:g} {r.case}", "sindy_correlation", float(r.correlation), "1",
+                      float(r.published)))
+    for row in rows4:
+        extra.append((name, f"alpha={row[0]}", "plant_dc_gain", row[3]["reproduced"], "1/V",
+                      np.nan if row[3]["published"] is None else row[3]["published"]))
+        extra.append((name, f"alpha={row[0]}", "plant_rhp_zero", np.nan if row[4]["reproduced"] is None else
+                      row[4]["reproduced"], "1/s", np.nan if row[4]["published"] is None else row[4]["published"]))
+        extra.append((name, f"alpha={row[0]}", "plant_outliers", float(row[2]), "1", np.nan))
+    extra += [(name, "controller", "pd_kp", float(ctrl["kp"]), "1", np.nan),
+              (name, "controller", "pd_kd", float(ctrl["kd"]), "s", np.nan)]
+    metrics = pd.concat([met, pd.DataFrame(extra, columns=list(met.columns))], ignore_index=True)
+    failed = [] if bool(ctrl["proper"]) and bool(ctrl["stable"]) else ["feedforward controller improper or unstable"]
+    model = campaign_model(ctx, headline=head, tables=[t1, t2, t3, t4, t5], figures=figs, notes=notes)
+    return report_outputs(model, metrics, failed)

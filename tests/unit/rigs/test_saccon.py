@@ -1,0 +1,122 @@
+"""Tests for the SACCON surrogate rig (saccon-roll-feedforward-sindy secs. 2, 4, 5.1)."""
+
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from gustcli.ident.api import identify_run
+from gustcli.ident.sets import flag_outliers
+from gustcli.ident.sindy import fit_sindy
+from gustcli.rigs import saccon as rig
+from gustcli.stages.saccon import _sindy_columns
+
+DOC = tomllib.loads((Path(__file__).resolve().parents[3] / "pipelines" / "saccon.toml").read_text())
+PUB = DOC["published"]
+ACQ = DOC["stages"]["acquire"]["params"]
+EQ9 = {k: v for k, v in PUB["eq9"].items() if k in rig.LIBRARY}  # eq. 9, alpha = 10 deg
+EQ10 = {k: v for k, v in PUB["eq10"].items() if k in rig.LIBRARY}  # eq. 10, alpha = 20 deg
+AMP = np.deg2rad(PUB["roll"]["amp_deg"])  # ±20 deg, sec. 2.1
+FS = PUB["roll"]["fs_hz"]  # 1 kHz, sec. 2.1
+
+
+def test_eq9_reproduces_published_uncontrolled_rms():
+    # sec. 5.1: uncontrolled r.m.s. 0.0066 at alpha = 10 deg, 1 Hz (eq. 9 with phi in rad)
+    assert_allclose(rig.periodic_rms(EQ9, 1.0, AMP, FS), 0.0066, atol=6e-5)
+
+
+def test_integrator_matches_frequency_response():
+    # linear eq. 9: C_l / phi = (b1 s + b2 s^2) / (s - a)
+    f, w = 1.5, 2 * np.pi * 1.5
+    lead = rig.lead_time(EQ9, f)
+    t = np.arange(int((lead + 2.0) * FS)) / FS - lead
+    cl = rig.integrate_roll_model(t, rig.periodic_roll(t, f, AMP), EQ9)
+    s = 1j * w
+    g = (EQ9["phidot"] * s + EQ9["phiddot"] * s * s) / (s - EQ9["Cl"])
+    ref = AMP * np.abs(g) * np.sin(w * t + np.angle(g))
+    k = t >= 0
+    # FOH recursion is exact for the sampled input; what remains is the start transient, e^-8 of the amplitude
+    assert_allclose(cl[k], ref[k], atol=5e-4 * np.abs(g) * AMP)
+
+
+def _periodic_data(coef, dur=6.0, seed=3):
+    """Concatenated noisy 0.5-2 Hz runs of the rig, processed as in the identify stage."""
+    rng = np.random.default_rng(seed)
+    T, F, Y, S = [], {k: [] for k in ("Cl",) + rig.KINEMATIC_NAMES}, [], []
+    for i, f in enumerate(PUB["roll"]["freqs_hz"]):
+        lead = rig.lead_time(coef, f)
+        t = np.arange(int((lead + dur) * FS)) / FS - lead
+        kin = rig.periodic_roll(t, f, AMP)
+        cl = rig.integrate_roll_model(t, kin, coef)
+        k = t >= 0
+        phi_m = rig.measure(kin["phi"][k], np.deg2rad(ACQ["phi_noise_deg"]), rng)
+        cl_m = rig.measure(cl[k], ACQ["cl_noise"], rng)
+        feats, y = _sindy_columns(phi_m, cl_m, 1.0 / FS, 8.0, 0.3)
+        for name in F:
+            F[name].append(feats[name])
+        Y.append(y)
+        T.append(t[k][: y.size])
+        S.append(np.full(y.size, i))
+    return np.concatenate(T), {k: np.concatenate(v) for k, v in F.items()}, np.concatenate(Y), np.concatenate(S)
+
+
+@pytest.mark.parametrize("coef, rtol", [(EQ9, 0.03), (EQ10, 0.03)], ids=["eq9", "eq10"])
+def test_sindy_recovers_published_models(coef, rtol):
+    t, feats, y, seg = _periodic_data(coef)
+    res = fit_sindy(t, feats, y, list(rig.LIBRARY), derivative=False, segment=seg)
+    got = res.active()
+    assert set(got) == set(coef)  # the sparse support of eq. 9 / eq. 10, incl. phi*phidot at 20 deg
+    for k, v in coef.items():
+        assert_allclose(got[k], v, rtol=rtol, err_msg=k)  # eqs. 9-10, 3 % with the rig's sensor noise
+
+
+def test_valve_calibration_inverse_and_hysteresis_average():
+    valve = rig.ValveModel(gain=1.3e-3, v_crack=ACQ["v_crack"], knee=ACQ["knee_v"], hysteresis=ACQ["hysteresis_v"])
+    v = np.linspace(ACQ["v_crack"] + 0.01, 10.0, 200)
+    assert_allclose(rig.valve_inverse(rig.valve_calibration(v, valve), valve), v, rtol=1e-10)
+    # slow triangle sweep: the two branches are C(v - h) and C(v + h); their average ≈ C(v) (Fig. 3)
+    up = np.linspace(0.0, 10.0, 2001)
+    sweep = np.concatenate([up, up[::-1]])
+    c = rig.valve_calibration(rig.valve_hysteresis(sweep, valve.hysteresis, y0=0.0), valve)
+    vv = up[(up > 4.0) & (up < 9.0)]
+    c_up = np.interp(vv, up, c[:2001])
+    c_dn = np.interp(vv, up, c[2001:][::-1])
+    assert np.all(c_dn > c_up)  # a loop, as in Fig. 3
+    assert_allclose(0.5 * (c_up + c_dn), rig.valve_calibration(vv, valve), rtol=1e-3)
+    # Fig. 3: |C_l| up to about 0.015 at 10 V at alpha = 20 deg with the 20-deg slope
+    k20 = PUB["calibration"]["cl_max"] / (10.0 - ACQ["v_crack"] - 0.5 * ACQ["knee_v"])
+    assert_allclose(rig.valve_calibration(10.0, rig.ValveModel(gain=k20, v_crack=ACQ["v_crack"],
+                                                               knee=ACQ["knee_v"])), 0.015, rtol=1e-12)
+
+
+def test_actuator_dynamics_unit_dc_and_rhp_zero():
+    dt = 1e-3
+    b, a = rig.actuator_dynamics(PUB["plant_nominal"]["num"], PUB["plant_nominal"]["den"], dt)
+    assert_allclose(np.sum(b) / np.sum(a), 1.0, rtol=1e-12)
+    z = np.roots(np.trim_zeros(b, "f"))
+    zr = z[np.abs(z) > 1.0]
+    assert_allclose(np.log(zr.real) / dt, [89.0], rtol=0.01)  # sec. 4.2, RHP zero survives sampling
+
+
+def test_outlier_rejection_on_planted_low_voltage_runs():
+    """Family of PRBS runs at alpha = 10 deg with three runs confined to 2-3.5 V (sec. 4.2 'outliers at low voltage')."""
+    dt, q, n = 1.0 / FS, 5, 6000
+    pn = PUB["plant_nominal"]
+    k10 = pn["num"][-1] / pn["den"][-1]
+    rng = np.random.default_rng(11)
+    levels = [(2.2, 9.5), (3.0, 9.0), (2.5, 8.5), (2.0, 3.4), (3.5, 9.8), (2.0, 3.0), (2.8, 8.0), (2.0, 3.6)]
+    planted = np.array([hi < 5.0 for _, hi in levels])
+    G = []
+    for j, (lo, hi) in enumerate(levels):
+        valve = rig.ValveModel(gain=k10 * (1 + 0.03 * rng.standard_normal()), v_crack=ACQ["v_crack"],
+                               knee=ACQ["knee_v"], hysteresis=ACQ["hysteresis_v"])
+        dyn = rig.actuator_dynamics(pn["num"], pn["den"], dt, 1 + 0.03 * rng.standard_normal())
+        v, cl = rig.prbs_experiment(n, lo, hi, valve, dyn, clock=20, nbits=10, seed=100 + j)
+        y = rig.measure(cl, ACQ["cl_noise"], rng)
+        t = np.arange(n)[::q] * dt
+        m = identify_run(t, v[::q, None], y[::q, None], order=3, delays=[0], holdout=0.3)
+        G.append(m.freqresp(np.geomspace(0.1, 15.0, 60)))
+    out = flag_outliers(np.stack(G), threshold=0.2)
+    assert np.array_equal(out, planted)
