@@ -1,16 +1,21 @@
 """Benchmark: gustcli identification vs sippy-unipi N4SID and nfoursid.
 
-One seeded 3x3, order-4 data set (two modes at 6 and 23 Hz, zeta = 0.02,
-full feedthrough), dt = 1 ms, 20 000 PRBS samples (hold 3 samples),
-a 7-sample delay on every input and 5 % white output noise (std relative to
-each clean output).  Every tool estimates on the first 70 % and is validated
-on the last 30 %:
+One seeded 3x3, order-4 data set (two modes at 6 and 23 Hz, zeta = 0.02),
+dt = 1 ms, 20 000 PRBS samples (hold 3 samples) and 5 % white output noise
+(std relative to each clean output).  The system follows the papers' strictly
+proper convention (crosswind paper eqs. 18-19: ``x(k+1) = A x(k) + b u(k - n0)``,
+``y = c^T x``, n0 = 7 samples): no feedthrough, a 7-sample delay on every input,
+and outputs mixing modal displacement and rate (so ``C B != 0``: the first
+non-zero Markov parameter is at lag n0 + 1).  Every tool estimates on the
+first 70 % and is validated on the last 30 %:
 
-* gustcli: :func:`gustcli.ident.api.identify_run` (delays estimated, order 4
-  and order "auto"; plus order 4 without PEM, to show what the refinement buys);
+* gustcli: :func:`gustcli.ident.api.identify_run` (default ``strictly_proper=True``;
+  delays estimated -- it must report 7 --, order 4 and order "auto"; plus
+  order 4 without PEM, to show what the refinement buys);
 * sippy-unipi ``system_identification(..., "N4SID", SS_fixed_order=4,
-  SS_f=20, SS_D_required=True)`` and nfoursid ``NFourSID(num_block_rows=20)``
-  with rank 4, both given the true delay (inputs shifted by 7 samples).
+  SS_f=20, SS_D_required=False)`` (D = 0, like the truth) and nfoursid
+  ``NFourSID(num_block_rows=20)`` with rank 4 (always estimates D), both given
+  the true delay (inputs shifted by 7 samples).
 
 Metrics: wall time [s] (best of ``--repeat`` for the fast tools), the maximum
 over 0.1-100 Hz of the relative frequency-response error
@@ -48,11 +53,16 @@ DELAY = np.array([7, 7, 7])
 
 
 def make_truth(seed=1, freqs_hz=(6.0, 23.0), zeta=0.02, dt=DT):
-    """ZOH discretisation of a modal 3x3 system (two lightly damped modes + D).
+    """ZOH discretisation of a strictly proper modal 3x3 system (two lightly damped modes).
+
+    Each output mixes the modal displacements and rates (rates scaled by
+    ``1/omega``), so the ZOH model has relative degree 1 (``C B`` full rank)
+    and ``D = 0`` -- the structure of the crosswind paper's eqs. 18-19.
 
     Returns
     -------
     A, B, C, D : ndarrays, shapes (4, 4), (4, 3), (3, 4), (3, 3)
+        ``D`` is zero.
     """
     rng = np.random.default_rng(seed)
     n, m, p = 2 * len(freqs_hz), 3, 3
@@ -64,13 +74,14 @@ def make_truth(seed=1, freqs_hz=(6.0, 23.0), zeta=0.02, dt=DT):
         Ac[2 * i:2 * i + 2, 2 * i:2 * i + 2] = [[0.0, 1.0], [-w * w, -2 * zeta * w]]
         Bc[2 * i + 1] = rng.normal(size=m) * w * w
         Cc[:, 2 * i] = rng.normal(size=p)
-    D = 0.3 * rng.normal(size=(p, m))
+        Cc[:, 2 * i + 1] = rng.normal(size=p) / w
+    D = np.zeros((p, m))  # strictly proper (eqs. 18-19)
     M = scipy.linalg.expm(np.block([[Ac, Bc], [np.zeros((m, n + m))]]) * dt)  # ZOH
     return M[:n, :n], M[:n, n:], Cc, D
 
 
 def make_dataset(T=20000, seed=0, noise=0.05, hold=3):
-    """PRBS data set; returns (truth, t, u, y, y_clean)."""
+    """PRBS data set ``x+ = A x + B u[k-7]``, ``y = C x`` + noise; returns (truth, t, u, y, y_clean)."""
     A, B, C, D = make_truth()
     rng = np.random.default_rng(seed)
     u = np.repeat(rng.choice([-1.0, 1.0], size=(-(-T // hold), 3)), hold, axis=0)[:T]
@@ -124,12 +135,15 @@ def main(argv=None):
     gust(4)
     gust("auto")
     gust(4, pem=False)
+    bad = [r["tool"] for r in rows if f"{[int(d) for d in DELAY]}" not in r["tool"]]
+    if bad:
+        print(f"WARNING: gustcli did not report the true delay {DELAY.tolist()}: {bad}")
 
     ud = shift_inputs(u, DELAY)  # peers get the true delay
     from sippy_unipi import system_identification
 
     wall, mod = _timed(lambda: system_identification(
-        y[:n_est].T, ud[:n_est].T, "N4SID", SS_fixed_order=4, SS_f=20, SS_D_required=True,
+        y[:n_est].T, ud[:n_est].T, "N4SID", SS_fixed_order=4, SS_f=20, SS_D_required=False,
         tsample=DT), args.repeat)
     rows.append({"tool": "sippy-unipi N4SID (true delay)", "wall_s": wall,
                  "max_rel_err": _rel_err(mod.A, mod.B, mod.C, mod.D, DELAY, G0, f),

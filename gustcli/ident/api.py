@@ -6,10 +6,17 @@ Pipeline of :func:`identify_run` (model convention of
 
 1. validate inputs, remove means (``u_mean``, ``y_mean``), scale to unit std;
 2. estimate per-input delays (:func:`gustcli.ident.delay.estimate_delays`)
-   unless given, and shift the inputs;
+   unless given, and shift the inputs.  ``estimate_delays`` returns ``nk``,
+   the number of leading zero impulse-response samples.  By default the model
+   is *strictly proper* (``D = 0``, as the crosswind paper's eqs. 18-19 and
+   22-23: ``x(k+1) = A x(k) + b u(k - n0)``, ``y = c^T x``), whose first
+   non-zero Markov parameter ``C B`` sits at lag ``d + 1``: the delay is
+   ``d = nk - 1``.  With ``strictly_proper=False`` ``D`` is free and ``d = nk``;
 3. split: the first ``1 - holdout`` of the run estimates, the rest validates;
-4. PO-MOESP subspace model (order given or chosen by SV gap + validation fit);
-5. output-error PEM refinement (:func:`gustcli.ident.pem.pem_refine`), kept only
+4. PO-MOESP subspace model (order given or chosen by SV gap + validation fit),
+   ``D`` fixed at 0 in its least-squares step if strictly proper;
+5. output-error PEM refinement (:func:`gustcli.ident.pem.pem_refine`; ``D`` not
+   a parameter if strictly proper), kept only
    if stable and not worse on the validation data;
 6. validation fit per output (MATLAB ``compare`` NRMSE) on the hold-out part,
    simulated from the estimated initial state through the whole run.
@@ -38,10 +45,12 @@ class IdentifiedModel:
     A, B, C, D : ndarray, shapes (n, n), (n, m), (p, n), (p, m)
         Real state-space matrices in physical units, acting on deviations
         ``u - u_mean`` and producing ``y - y_mean`` (inputs delayed by ``delay``).
+        ``D`` is exactly zero for a strictly proper model (``info["strictly_proper"]``).
     dt : float
         Sampling period [s].
     delay : ndarray of int, shape (m,)
-        Input delays [samples].
+        Input delays ``d`` [samples] of ``x[k+1] = A x[k] + B u[k-d]``,
+        ``y[k] = C x[k] + D u[k-d]``.
     u_mean : ndarray, shape (m,)
     y_mean : ndarray, shape (p,)
         Output equilibrium: sample mean plus the offset fitted jointly with the
@@ -58,7 +67,9 @@ class IdentifiedModel:
     info : dict
         Diagnostics: ``y_sample_mean``, ``x0_index``, ``n_est``, ``horizon``, ``order_scores``,
         ``fit_subspace``, ``fit_estimation``, ``pem`` (optimiser info or None),
-        ``pem_used``, ``delay_estimated``.
+        ``pem_used``, ``delay_estimated``, ``strictly_proper``, ``nk`` (leading
+        zero impulse-response samples per input from the delay scan; None if
+        ``delays`` were given).
     """
 
     A: np.ndarray
@@ -200,7 +211,8 @@ def _check_inputs(t, u, y, order, max_delay, holdout, delays, max_order):
 
 
 def identify_run(t, u, y, *, order="auto", max_delay=30, holdout=0.3, delays=None, pem=True,
-                 max_order=10, seed=0, horizon=None, pem_max_iter=20, blas_threads=1):
+                 max_order=10, seed=0, horizon=None, pem_max_iter=20, blas_threads=1,
+                 strictly_proper=True):
     """Identify a delayed discrete state-space model from one run.
 
     Parameters
@@ -214,11 +226,12 @@ def identify_run(t, u, y, *, order="auto", max_delay=30, holdout=0.3, delays=Non
     order : int or "auto"
         Model order; "auto" picks from 1..``max_order`` (SV gap + validation fit).
     max_delay : int
-        Largest input delay scanned [samples].
+        Largest input delay ``d`` scanned [samples].
     holdout : float
         Fraction of the run (its end) held out for validation, in [0, 0.9).
     delays : array_like of int, shape (m,), optional
-        Known delays [samples]; skips estimation.
+        Known delays ``d`` [samples] in the chosen convention (see
+        ``strictly_proper``); skips estimation.
     pem : bool
         Refine the subspace model by output-error PEM.
     max_order : int
@@ -233,6 +246,10 @@ def identify_run(t, u, y, *, order="auto", max_delay=30, holdout=0.3, delays=Non
     blas_threads : int or None
         BLAS threads used during the call (restored afterwards; needs
         ``threadpoolctl``); ``None`` leaves the BLAS configuration alone.
+    strictly_proper : bool
+        True (default): fit ``D = 0`` (``y[k] = C x[k]``; papers' eqs. 18-19,
+        22-23) and report ``d = nk - 1`` from the delay scan (``nk`` leading
+        zero impulse-response samples).  False: free ``D`` and ``d = nk``.
 
     Returns
     -------
@@ -244,18 +261,45 @@ def identify_run(t, u, y, *, order="auto", max_delay=30, holdout=0.3, delays=Non
         Bad shapes, non-finite values, non-uniform ``t``, constant input or
         output column, run too short for the order/horizon, bad options.
     IdentificationError
-        Named numerical failure (no response from an input, unstable model...).
+        Named numerical failure (no response from an input, unstable model,
+        direct feedthrough (``nk = 0``) with ``strictly_proper=True``...).
     """
     np.random.default_rng(seed)  # no randomness used; determinism by construction
     t, u, y, dt = _check_inputs(t, u, y, order, max_delay, holdout, delays, max_order)
     if blas_threads is not None and not (isinstance(blas_threads, (int, np.integer)) and blas_threads >= 1):
         raise InputError(f"blas_threads must be a positive int or None; got {blas_threads!r}")
+    if not isinstance(strictly_proper, (bool, np.bool_)):
+        raise InputError(f"strictly_proper must be True or False; got {strictly_proper!r}")
     with _blas_threads(blas_threads):
         return _identify(t, u, y, dt, order, max_delay, holdout, delays, pem, max_order, horizon,
-                         pem_max_iter)
+                         pem_max_iter, bool(strictly_proper))
 
 
-def _identify(t, u, y, dt, order, max_delay, holdout, delays, pem, max_order, horizon, pem_max_iter):
+def _delays_from_scan(us, ys, max_delay, strictly_proper):
+    """Delays ``d`` (and the scan's ``nk``) in the chosen convention."""
+    extra = 1 if strictly_proper else 0  # d <= max_delay  <=>  nk <= max_delay + 1
+    try:
+        nk = estimate_delays(us, ys, max_delay + extra)
+    except InputError as exc:
+        raise InputError(f"run too short for delay estimation: {exc}") from None
+    except IdentificationError as exc:
+        if not strictly_proper:
+            raise
+        raise IdentificationError(f"{exc} (strictly proper model: delay d = nk - 1 <= max_delay="
+                                  f"{max_delay})") from None
+    if not strictly_proper:
+        return nk.copy(), nk
+    direct = np.flatnonzero(nk == 0)
+    if direct.size:
+        raise IdentificationError(
+            f"input(s) {', '.join(str(int(j)) for j in direct)} act on the outputs in the same sample "
+            f"(direct feedthrough, no leading zero in the impulse response), which a strictly proper "
+            f"model (D = 0) cannot represent; pass strictly_proper=False to fit a free D")
+    return nk - 1, nk
+
+
+def _identify(t, u, y, dt, order, max_delay, holdout, delays, pem, max_order, horizon, pem_max_iter,
+              strictly_proper=True):
     """Body of :func:`identify_run` on validated arrays."""
     T, m = u.shape
     p = y.shape[1]
@@ -271,21 +315,20 @@ def _identify(t, u, y, dt, order, max_delay, holdout, delays, pem, max_order, ho
     us = (u - u_mean) / su
     ys = (y - y_mean) / sy
 
+    ft = not strictly_proper
     if delays is None:
-        try:
-            delay = estimate_delays(us, ys, max_delay)
-        except InputError as exc:
-            raise InputError(f"run too short for delay estimation: {exc}") from None
+        delay, nk = _delays_from_scan(us, ys, max_delay, strictly_proper)
         estimated = True
     else:
         delay = np.asarray(delays, dtype=int)
+        nk = None
         estimated = False
     k0 = int(delay.max()) if delay.size else 0
     ud = shift_inputs(us, delay)[k0:]
     yk = ys[k0:]
     N = yk.shape[0]
     n_est = int(round(N * (1.0 - float(holdout))))
-    need = 2 * s * (m + p) + 2 * s + 10 * (n_max * (m + p + 1) + p * m)
+    need = 2 * s * (m + p) + 2 * s + 10 * (n_max * (m + p + 1) + (p * m if ft else 0))
     if n_est < need:
         raise InputError(f"run too short for order {n_max}: {n_est} estimation samples "
                          f"(of {T}), need at least {need}")
@@ -296,10 +339,10 @@ def _identify(t, u, y, dt, order, max_delay, holdout, delays, pem, max_order, ho
     if order == "auto":
         n, scores = select_order(ue, ye, Us, sv, n_max,
                                  u_val=ud if n_est < N else None,
-                                 y_val=yk if n_est < N else None, val_start=n_est)
+                                 y_val=yk if n_est < N else None, val_start=n_est, feedthrough=ft)
     else:
         n, scores = int(order), {}
-    mod = subspace_fit(ue, ye, n, Us, sv)
+    mod = subspace_fit(ue, ye, n, Us, sv, feedthrough=ft)
     fit_sub = fit_percent(yk[val], simulate_modal(mod, ud)[val])
 
     pem_info = None
@@ -329,6 +372,7 @@ def _identify(t, u, y, dt, order, max_delay, holdout, delays, pem, max_order, ho
     info = {"y_sample_mean": y.mean(axis=0), "x0_index": k0, "n_est": n_est + k0, "horizon": s,
             "order_scores": scores,
             "fit_subspace": fit_sub, "fit_estimation": fit_est, "pem": pem_info,
-            "pem_used": used, "delay_estimated": estimated}
+            "pem_used": used, "delay_estimated": estimated, "strictly_proper": strictly_proper,
+            "nk": None if nk is None else nk.copy()}
     return IdentifiedModel(A=A, B=B, C=C, D=D, dt=dt, delay=delay.copy(), u_mean=u_mean,
                            y_mean=y_mean, fit=fit, order=int(n), singular_values=sv, x0=x0, info=info)

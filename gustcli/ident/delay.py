@@ -23,6 +23,12 @@ parameter one sample later; the estimate is then the *apparent* delay
 output driven by a force) the leading Markov parameters ramp up from tiny
 values and the apparent delay can be a few samples larger (never smaller):
 those below ``rel_min`` of the peak are treated as zero.
+
+:func:`estimate_delays` therefore returns ``nk`` (leading zero samples, MATLAB
+``delayest``).  :func:`gustcli.ident.api.identify_run` converts it to the delay
+``d`` of its model: ``d = nk`` with a free ``D`` (``strictly_proper=False``),
+``d = nk - 1`` for the default strictly proper model (``D = 0``, eqs. 18-19 of
+the crosswind paper), which scans ``nk`` up to ``max_delay + 1``.
 """
 
 import numpy as np
@@ -83,7 +89,7 @@ def estimate_delays(u, y, max_delay=30, *, na=10, nb=10, alpha=1e-4, rel_min=0.0
     Returns
     -------
     delay : ndarray of int, shape (m,)
-        Estimated delays [samples].
+        Estimated delays ``nk`` [samples]: leading zero impulse-response samples.
     wald : ndarray, shape (m, L+1)
         Only if ``return_stat``.
 

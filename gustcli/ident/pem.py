@@ -9,6 +9,11 @@ pair is kept.  With ``xi = V^{-1} x``, ``bt = V^{-1} B``, ``ct = C V``::
     xi_i[k+1] = lam_i xi_i[k] + bt_i u[k]
     y[k] = sum_real ct_i xi_i[k] + sum_pairs 2 Re(ct_i xi_i[k]) + D u[k] + off
 
+A model can be *strictly proper* (``feedthrough=False``: ``D`` fixed at 0, the
+crosswind paper's eqs. 18-19 and 22-23); ``D`` is then no parameter at all --
+it is absent from the least-squares regressors (:func:`fit_linear_part`) and
+from the PEM parameter vector and Jacobian (:func:`_pack`, :func:`_jacobian_t`).
+
 Each mode is simulated with one first-order ``scipy.signal.lfilter`` call
 over the whole record (no Python loop per sample).  The prediction-error
 method (PEM) minimises the simulation (output) error -- the maximum-likelihood
@@ -60,6 +65,9 @@ class ModalModel:
     off : ndarray, float, shape (p,)
         Constant output offset (corrects the sample mean of a finite record
         of lightly damped dynamics, which differs from the equilibrium).
+    feedthrough : bool
+        False for a strictly proper model: ``D`` is identically zero and is
+        not a parameter (not packed, no Jacobian rows).
     """
 
     lam: np.ndarray
@@ -69,10 +77,13 @@ class ModalModel:
     D: np.ndarray
     xi0: np.ndarray
     off: np.ndarray = None
+    feedthrough: bool = True
 
     def __post_init__(self):
         if self.off is None:
             self.off = np.zeros(self.D.shape[0])
+        if not self.feedthrough and np.any(self.D):
+            raise ValueError("a strictly proper ModalModel (feedthrough=False) needs D == 0")
 
     @property
     def order(self):
@@ -153,19 +164,21 @@ def _powers(lam, T):
     return np.exp(np.arange(T) * np.log(lam + 0j))
 
 
-def _design_linear_t(lam, pair, ct, u):
-    """Transposed regressors of the output, linear in (bt, xi0, D) for given (lam, ct).
+def _design_linear_t(lam, pair, ct, u, feedthrough=True):
+    """Transposed regressors of the output, linear in (bt, xi0, D, off) for given (lam, ct).
 
     Returns ``Pt`` of shape (nb, p*T) (rows = parameters, columns = output
     samples stacked output by output) with rows ordered as in
     :func:`_unpack_linear`: per mode ``[Re bt, Im bt, Re xi0, Im xi0]`` (pairs)
-    or ``[bt, xi0]`` (real modes), then ``D`` row-major.
+    or ``[bt, xi0]`` (real modes), then ``D`` row-major (only if
+    ``feedthrough``), then the output offsets.
     """
     T, m = u.shape
     p = ct.shape[0]
     uT = u.T  # (m, T)
     uc = uT.astype(complex)
-    nb = sum(2 * m + 2 if pr else m + 1 for pr in pair) + p * m + p
+    nD = p * m if feedthrough else 0
+    nb = sum(2 * m + 2 if pr else m + 1 for pr in pair) + nD + p
     Pt = np.zeros((nb, p, T))
     k = 0
     for i, (li, pr) in enumerate(zip(lam, pair)):
@@ -186,14 +199,15 @@ def _design_linear_t(lam, pair, ct, u):
             k += m
             Pt[k] = ci.real[:, None] * _powers(li.real, T).real[None]
             k += 1
-    for q in range(p):
-        Pt[k + q * m:k + (q + 1) * m, q] = uT
-    k += p * m
+    if feedthrough:
+        for q in range(p):
+            Pt[k + q * m:k + (q + 1) * m, q] = uT
+        k += nD
     Pt[k + np.arange(p), np.arange(p)] = 1.0  # output offsets
     return Pt.reshape(nb, p * T)
 
 
-def _unpack_linear(theta, pair, m, p):
+def _unpack_linear(theta, pair, m, p, feedthrough=True):
     r = pair.size
     bt = np.zeros((r, m), complex)
     xi0 = np.zeros(r, complex)
@@ -209,12 +223,19 @@ def _unpack_linear(theta, pair, m, p):
             k += m
             xi0[i] = theta[k]
             k += 1
-    D = theta[k:k + p * m].reshape(p, m)
-    off = theta[k + p * m:k + p * m + p].copy()
+    D, k = _take_d(theta, k, m, p, feedthrough)
+    off = theta[k:k + p].copy()
     return bt, xi0, D, off
 
 
-def fit_linear_part(lam, pair, ct, u, y):
+def _take_d(theta, k, m, p, feedthrough):
+    """``D`` from ``theta[k:]`` (zeros, consuming nothing, if not ``feedthrough``)."""
+    if not feedthrough:
+        return np.zeros((p, m)), k
+    return theta[k:k + p * m].reshape(p, m).copy(), k + p * m
+
+
+def fit_linear_part(lam, pair, ct, u, y, *, feedthrough=True):
     """Least-squares ``(bt, xi0, D, off)`` for fixed poles and modal ``C``.
 
     The output is linear in these parameters (MOESP step for B, D and the
@@ -227,6 +248,9 @@ def fit_linear_part(lam, pair, ct, u, y):
         Delay-shifted inputs.
     y : ndarray, shape (T, p)
         Outputs.
+    feedthrough : bool
+        Estimate ``D``; False fits a strictly proper model (``D`` fixed at 0,
+        not a regressor).
 
     Returns
     -------
@@ -234,11 +258,12 @@ def fit_linear_part(lam, pair, ct, u, y):
     """
     T, m = u.shape
     p = y.shape[1]
-    Pt = _design_linear_t(lam, pair, ct, u)
+    Pt = _design_linear_t(lam, pair, ct, u, feedthrough)
     # normal equations (small Gram matrix; lstsq tolerates rank deficiency)
     theta = np.linalg.lstsq(Pt @ Pt.T, Pt @ y.T.reshape(-1), rcond=1e-13)[0]
-    bt, xi0, D, off = _unpack_linear(theta, pair, m, p)
-    return ModalModel(lam=lam.copy(), pair=pair.copy(), bt=bt, ct=ct.copy(), D=D, xi0=xi0, off=off)
+    bt, xi0, D, off = _unpack_linear(theta, pair, m, p, feedthrough)
+    return ModalModel(lam=lam.copy(), pair=pair.copy(), bt=bt, ct=ct.copy(), D=D, xi0=xi0, off=off,
+                      feedthrough=bool(feedthrough))
 
 
 def _simulate_modes(mod, u):
@@ -268,7 +293,9 @@ def simulate_modal(mod, u):
     """
     xi = _simulate_modes(mod, u)
     fac = np.where(mod.pair, 2.0, 1.0)
-    y = ((mod.ct * fac[None]) @ xi).real.T + u @ mod.D.T + mod.off[None]
+    y = ((mod.ct * fac[None]) @ xi).real.T + mod.off[None]
+    if mod.feedthrough:
+        y += u @ mod.D.T
     return y
 
 
@@ -314,6 +341,7 @@ def modal_to_ss(mod):
 # ---------------------------------------------------------------- PEM -----
 
 def _pack(mod):
+    """Real parameter vector of ``mod`` (``D`` only if ``mod.feedthrough``)."""
     parts = []
     for i, pr in enumerate(mod.pair):
         if pr:
@@ -322,12 +350,14 @@ def _pack(mod):
                       mod.ct[:, i].real, mod.ct[:, i].imag, [mod.xi0[i].real, mod.xi0[i].imag]]
         else:
             parts += [[mod.lam[i].real], mod.bt[i].real, mod.ct[:, i].real, [mod.xi0[i].real]]
-    parts.append(mod.D.ravel())
+    if mod.feedthrough:
+        parts.append(mod.D.ravel())
     parts.append(mod.off)
     return np.concatenate([np.asarray(q, float).ravel() for q in parts])
 
 
-def _unpack(theta, pair, m, p):
+def _unpack(theta, pair, m, p, feedthrough=True):
+    """Inverse of :func:`_pack` (``feedthrough`` as in the packed model)."""
     r = pair.size
     lam = np.zeros(r, complex)
     bt = np.zeros((r, m), complex)
@@ -353,9 +383,10 @@ def _unpack(theta, pair, m, p):
             k += p
             xi0[i] = theta[k]
             k += 1
-    D = theta[k:k + p * m].reshape(p, m)
-    off = theta[k + p * m:k + p * m + p].copy()
-    return ModalModel(lam=lam, pair=pair.copy(), bt=bt, ct=ct, D=D, xi0=xi0, off=off)
+    D, k = _take_d(theta, k, m, p, feedthrough)
+    off = theta[k:k + p].copy()
+    return ModalModel(lam=lam, pair=pair.copy(), bt=bt, ct=ct, D=D, xi0=xi0, off=off,
+                      feedthrough=bool(feedthrough))
 
 
 def _jacobian_t(mod, u):
@@ -369,7 +400,8 @@ def _jacobian_t(mod, u):
     p = mod.ct.shape[0]
     uT = u.T
     uc = uT.astype(complex)
-    nth = sum(2 + 2 * m + 2 * p + 2 if pr else 2 + m + p for pr in mod.pair) + p * m + p
+    nD = p * m if mod.feedthrough else 0
+    nth = sum(2 + 2 * m + 2 * p + 2 if pr else 2 + m + p for pr in mod.pair) + nD + p
     Jt = np.zeros((nth, p, T))
     ar = np.arange(p)
     k = 0
@@ -411,9 +443,10 @@ def _jacobian_t(mod, u):
             k += p
             Jt[k] = cr[:, None] * g[None]
             k += 1
-    for q in range(p):
-        Jt[k + q * m:k + (q + 1) * m, q] = uT
-    k += p * m
+    if mod.feedthrough:
+        for q in range(p):
+            Jt[k + q * m:k + (q + 1) * m, q] = uT
+        k += nD
     Jt[k + ar, ar] = 1.0  # output offsets
     return Jt.reshape(nth, p * T)
 
@@ -463,11 +496,21 @@ def _levenberg_marquardt(resid, jac_t, th, *, max_iter, ftol, lam0=1e-3):
     return th, cost, it, nfev, msg
 
 
+def _optimise(solver, resid, jac_t, th0, max_iter, ftol):
+    """Run the chosen least-squares solver; returns (theta, cost, n_iter, n_fev, message)."""
+    if solver == "normal":
+        return _levenberg_marquardt(resid, jac_t, th0, max_iter=max_iter, ftol=ftol)
+    res = optimize.least_squares(resid, th0, jac=lambda th: jac_t(th).T, method="lm",
+                                 max_nfev=5 * max_iter, ftol=ftol, x_scale="jac")
+    return res.x, float(res.cost), int(res.njev or 0), int(res.nfev), str(res.message)
+
+
 def pem_refine(mod, u, y, *, max_iter=20, ftol=1e-6, solver="normal"):
     """Refine a modal model by minimising the simulation error (OE-PEM).
 
     Minimises ``sum_k ||y[k] - yhat[k; theta]||^2`` over all modal parameters
-    (poles, ``bt``, ``ct``, ``D``, ``xi0``) with Levenberg-Marquardt and the
+    (poles, ``bt``, ``ct``, ``D`` unless the model is strictly proper, ``xi0``,
+    output offsets) with Levenberg-Marquardt and the
     analytic Jacobian (:func:`_levenberg_marquardt`; ``scipy.optimize.least_squares``
     gives the same optimum but its MINPACK QR of the tall Jacobian dominated
     the run time).  The modal parametrisation has a complex scaling
@@ -476,7 +519,8 @@ def pem_refine(mod, u, y, *, max_iter=20, ftol=1e-6, solver="normal"):
     Parameters
     ----------
     mod : ModalModel
-        Initial model (e.g. from subspace identification).
+        Initial model (e.g. from subspace identification).  Its
+        ``feedthrough`` flag is kept: a strictly proper model stays one.
     u : ndarray, shape (T, m)
         Delay-shifted, mean-removed (and scaled) inputs.
     y : ndarray, shape (T, p)
@@ -506,28 +550,26 @@ def pem_refine(mod, u, y, *, max_iter=20, ftol=1e-6, solver="normal"):
     T, m = u.shape
     p = y.shape[1]
     pair = mod.pair
+    ft = bool(mod.feedthrough)
     yv = y.T.reshape(-1)
 
     def resid(th):
-        mm = _unpack(th, pair, m, p)
+        mm = _unpack(th, pair, m, p, ft)
         return simulate_modal(mm, u).T.reshape(-1) - yv
 
     def jac_t(th):
-        return _jacobian_t(_unpack(th, pair, m, p), u)
+        return _jacobian_t(_unpack(th, pair, m, p, ft), u)
 
     th0 = _pack(mod)
     r0 = resid(th0)
     cost0 = 0.5 * float(r0 @ r0)
-    if solver == "normal":
-        th, cost, nit, nfev, msg = _levenberg_marquardt(resid, jac_t, th0, max_iter=max_iter, ftol=ftol)
-    elif solver == "scipy":
-        res = optimize.least_squares(resid, th0, jac=lambda th: jac_t(th).T, method="lm",
-                                     max_nfev=5 * max_iter, ftol=ftol, x_scale="jac")
-        th, cost, nit, nfev, msg = res.x, float(res.cost), int(res.njev or 0), int(res.nfev), str(res.message)
-    else:
+    if solver not in ("normal", "scipy"):
         raise InputError(f"solver must be 'normal' or 'scipy'; got {solver!r}")
+    # trial steps may leave the unit circle and overflow; the optimiser rejects them (cost = inf)
+    with np.errstate(over="ignore", invalid="ignore"):
+        th, cost, nit, nfev, msg = _optimise(solver, resid, jac_t, th0, max_iter, ftol)
     if not np.all(np.isfinite(th)):
         raise IdentificationError("prediction-error refinement diverged (non-finite parameters)")
-    out = _unpack(th, pair, m, p)
+    out = _unpack(th, pair, m, p, ft)
     info = {"n_iter": int(nit), "nfev": int(nfev), "cost0": cost0, "cost": float(cost), "message": msg}
     return out, info

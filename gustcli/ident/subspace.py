@@ -7,7 +7,9 @@ the SVD of the ``L32`` block giving the extended observability matrix
 ``Gamma_s = U_1 S_1^{1/2}``, ``C = Gamma_s[:p]`` and ``A`` from the shift
 invariance ``Gamma_s[p:] = Gamma_s[:-p] A`` (least squares).  ``B``, ``D`` and
 the initial state then follow from a linear least-squares fit of the simulated
-output (:func:`gustcli.ident.pem.fit_linear_part`).
+output (:func:`gustcli.ident.pem.fit_linear_part`); for a strictly proper model
+(``feedthrough=False``) ``D`` is fixed at 0 in that fit.  ``A`` and ``C`` do not
+depend on ``D``: the ``U_f`` projection removes every input term, direct or not.
 """
 
 import numpy as np
@@ -186,7 +188,7 @@ def ac_from_observability(U, sv, n, p):
     return A, C
 
 
-def subspace_fit(u, y, n, U, sv):
+def subspace_fit(u, y, n, U, sv, *, feedthrough=True):
     """Subspace model of order ``n`` in modal form (A, C by MOESP; B, D, x0 by LS).
 
     Parameters
@@ -195,6 +197,8 @@ def subspace_fit(u, y, n, U, sv):
     y : ndarray, shape (T, p)
     n : int
     U, sv : from :func:`moesp_observability` computed on the same data
+    feedthrough : bool
+        Estimate ``D``; False gives a strictly proper model (``D`` fixed at 0).
 
     Returns
     -------
@@ -204,10 +208,11 @@ def subspace_fit(u, y, n, U, sv):
     lam, pair, ct = modal_from_ac(A, C)
     if np.sum(np.where(pair, 2, 1)) != n:
         raise IdentificationError(f"subspace model of order {n} is not diagonalisable")
-    return fit_linear_part(lam, pair, ct, u, y)
+    return fit_linear_part(lam, pair, ct, u, y, feedthrough=feedthrough)
 
 
-def select_order(u, y, U, sv, max_order, *, u_val=None, y_val=None, val_start=None, tol=1.0):
+def select_order(u, y, U, sv, max_order, *, u_val=None, y_val=None, val_start=None, tol=1.0,
+                 feedthrough=True):
     """Pick the model order from the singular-value gap and a validation fit.
 
     Each candidate order ``1..max_order`` is fitted (MOESP + LS) on the
@@ -229,6 +234,8 @@ def select_order(u, y, U, sv, max_order, *, u_val=None, y_val=None, val_start=No
         Index in ``u_val`` where the validation part begins.
     tol : float
         Tolerance [percentage points] on the validation fit.
+    feedthrough : bool
+        Passed to :func:`subspace_fit` (False: strictly proper candidates).
 
     Returns
     -------
@@ -245,7 +252,7 @@ def select_order(u, y, U, sv, max_order, *, u_val=None, y_val=None, val_start=No
     best = -np.inf
     for n in range(1, max_order + 1):
         try:
-            mod = subspace_fit(u, y, n, U, sv)
+            mod = subspace_fit(u, y, n, U, sv, feedthrough=feedthrough)
         except (IdentificationError, np.linalg.LinAlgError):
             continue
         yh = simulate_modal(mod, u_val)

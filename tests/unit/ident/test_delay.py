@@ -3,6 +3,12 @@
 Reference systems are generated here: ZOH discretisations (dt = 1 ms) of a
 3x3 modal system with two lightly damped modes (6 and 23 Hz, zeta = 0.02)
 plus a full feedthrough; inputs are delayed by known integer delays.
+
+Convention: ``estimate_delays`` returns ``nk``, the number of leading zero
+impulse-response samples (MATLAB ``delayest``).  With the feedthrough systems
+used here (``y = C x + D u[k-d]``) ``nk = d``; for a strictly proper system
+(``D = 0``) ``nk >= d + 1`` -- ``identify_run`` (``strictly_proper=True``)
+converts to ``d = nk - 1``, see ``test_api.py``.
 """
 
 import numpy as np
@@ -75,7 +81,7 @@ def test_coloured_inputs():
 
 
 def test_no_feedthrough_gives_apparent_delay():
-    # D = 0 and relative degree 2 (ZOH of a position output): the Markov parameters
+    # nk convention on a strictly proper system: D = 0 and relative degree 2 (ZOH of a position output): the Markov parameters
     # ramp up from lag d + 1, so the *apparent* delay is a few samples later, never earlier
     u = _prbs(6000, 3, 7)
     y = _data(u, [7, 7, 7], 0.02, 8, feedthrough=False)

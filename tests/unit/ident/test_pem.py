@@ -4,6 +4,12 @@ Reference: the 3x3 order-4 modal system generated below (two lightly damped
 modes at 6 and 23 Hz, zeta = 0.02, full feedthrough, ZOH at dt = 1 ms), PRBS
 inputs (hold 3 samples), 7-sample delays on every input, 5 % white output
 noise (std relative to each clean output).
+
+Convention: this system has a full direct feedthrough ``D`` acting at the
+delay, ``y[k] = C x[k] + D u[k-7]``, so every ``identify_run`` call here uses
+the *feedthrough* convention (``strictly_proper=False``: free ``D``, reported
+delay ``d = nk`` = 7).  The strictly proper default (``D = 0``, ``d = nk - 1``)
+is tested in ``test_api.py``; the Jacobian test covers both parametrisations.
 """
 
 import dataclasses
@@ -62,7 +68,7 @@ def runs():
     out = []
     for seed in range(3):
         t, u, y, yc = _run(10000, seed)
-        out.append((identify_run(t, u, y, order="auto", max_delay=30), t, u, y, yc))
+        out.append((identify_run(t, u, y, order="auto", max_delay=30, strictly_proper=False), t, u, y, yc))
     return out
 
 
@@ -108,15 +114,22 @@ def test_simulate_model_reproduces_fit(runs):
     assert isinstance(mdl, IdentifiedModel)
 
 
-def test_jacobian_matches_finite_differences():
+@pytest.mark.parametrize("feedthrough", [True, False])
+def test_jacobian_matches_finite_differences(feedthrough):
+    # both parametrisations: free D (feedthrough convention) and D fixed at 0 (strictly proper)
     t, u, y, _ = _run(400, 5, noise=0.0)
     A, B, C, D = _truth()
     lam, pair, ct = modal_from_ac(A, C)
-    mod = fit_linear_part(lam, pair, ct, u, y)
+    mod = fit_linear_part(lam, pair, ct, u, y, feedthrough=feedthrough)
+    assert mod.feedthrough is feedthrough
     mod.xi0[:] = 0.3 + 0.2j
     th = _pack(mod)
     Jt = _jacobian_t(mod, u)
-    f = lambda th_: simulate_modal(_unpack(th_, pair, 3, 3), u).T.reshape(-1)
+    n_d = 9 if feedthrough else 0  # p*m entries of D, or none
+    assert th.size == Jt.shape[0] == 2 * (2 + 2 * 3 + 2 * 3 + 2) + n_d + 3
+    if not feedthrough:
+        assert np.all(mod.D == 0.0) and np.all(_unpack(th, pair, 3, 3, False).D == 0.0)
+    f = lambda th_: simulate_modal(_unpack(th_, pair, 3, 3, feedthrough), u).T.reshape(-1)
     h = 1e-6
     for k in range(th.size):
         e = np.zeros_like(th)
@@ -134,6 +147,7 @@ def test_pem_solvers_agree():
     ud = shift_inputs(u - u.mean(0), DELAY)
     mod0 = fit_linear_part(lam, pair, ct, ud, y)
     m1, i1 = pem_refine(mod0, ud, y, solver="normal", max_iter=30, ftol=1e-12)
+    assert m1.feedthrough
     m2, i2 = pem_refine(mod0, ud, y, solver="scipy", max_iter=30, ftol=1e-12)
     assert i1["cost"] < i1["cost0"]
     assert_allclose(i1["cost"], i2["cost"], rtol=1e-6)
@@ -151,7 +165,7 @@ def test_fit_percent_definition():
 def test_bad_inputs():
     t, u, y, _ = _run(3000, 0)
     with pytest.raises(InputError, match="run too short for order 10"):
-        identify_run(t[:1500], u[:1500], y[:1500], order=10)
+        identify_run(t[:1500], u[:1500], y[:1500], order=10, strictly_proper=False)
     uc = u.copy()
     uc[:, 1] = 0.5
     with pytest.raises(InputError, match="input column 1 is constant"):
@@ -182,7 +196,7 @@ def test_bad_inputs():
 
 def test_given_delays_skip_estimation():
     t, u, y, _ = _run(6000, 3)
-    mdl = identify_run(t, u, y, order=4, delays=DELAY)
+    mdl = identify_run(t, u, y, order=4, delays=DELAY, strictly_proper=False)
     assert not mdl.info["delay_estimated"]
     assert_array_equal(mdl.delay, DELAY)
     assert _rel_fr_err(mdl) < 0.05
@@ -190,7 +204,8 @@ def test_given_delays_skip_estimation():
 
 def test_siso_real_pole_and_pair():
     # reference: SISO order 3 = real pole 0.95 + pair 0.99 e^{+-0.1j}, D = 0.2, delay 4,
-    # white PRBS, 2 % output noise; exercises the real-mode path of the modal form
+    # white PRBS, 2 % output noise; exercises the real-mode path of the modal form.
+    # Feedthrough convention (D != 0): strictly_proper=False, d = nk = 4
     A = np.zeros((3, 3))
     A[0, 0] = 0.95
     A[1:, 1:] = 0.99 * np.array([[np.cos(0.1), -np.sin(0.1)], [np.sin(0.1), np.cos(0.1)]])
@@ -199,7 +214,8 @@ def test_siso_real_pole_and_pair():
     u = rng.choice([-1.0, 1.0], size=(5000, 1))
     _, y, _ = scipy.signal.dlsim((A, B, C, D, 1.0), shift_inputs(u, [4]))
     y = y + 0.02 * y.std() * rng.normal(size=y.shape)
-    mdl = identify_run(np.arange(5000) * DT, u[:, 0], y[:, 0], order="auto", max_delay=10)
+    mdl = identify_run(np.arange(5000) * DT, u[:, 0], y[:, 0], order="auto", max_delay=10,
+                       strictly_proper=False)
     assert mdl.order == 3 and list(mdl.delay) == [4]
     G, G0 = mdl.freqresp(F_HZ), freqresp_ss(A, B, C, D, DT, F_HZ, [4])
     assert np.max(np.abs(G - G0) / np.abs(G0)) < 0.08

@@ -1,7 +1,10 @@
 """Tests for gustcli.ident.subspace (PO-MOESP, Verhaegen & Verdult 2007 sec. 9.6).
 
 Reference: the 3x3 order-4 modal system (modes 6 and 23 Hz, zeta = 0.02,
-full feedthrough; ZOH at dt = 1 ms) generated below.
+full feedthrough; ZOH at dt = 1 ms) generated below.  Because of the
+feedthrough ``D`` the ``identify_run`` test uses the feedthrough convention
+(``strictly_proper=False``: free ``D``, delay ``d = nk``); the direct
+``subspace_fit`` calls estimate ``D`` (``feedthrough=True``, the default).
 """
 
 import numpy as np
@@ -85,14 +88,15 @@ def test_select_order_clean():
 
 def test_identify_run_auto_order_clean():
     # end-to-end: order "auto" picks the true order 4 on clean data with 7-sample delays
+    # (feedthrough convention: y = C x + D u[k-7], strictly_proper=False)
     (A, B, C, D), u, _ = _clean(6000)
     _, y, _ = scipy.signal.dlsim((A, B, C, D, 1.0), shift_inputs(u, [7, 7, 7]))
     t = np.arange(u.shape[0]) * DT
-    sub = identify_run(t, u + 2.0, y - 1.0, order="auto", pem=False)
+    sub = identify_run(t, u + 2.0, y - 1.0, order="auto", pem=False, strictly_proper=False)
     assert sub.order == 4
     assert list(sub.delay) == [7, 7, 7]
     assert_allclose(sub.fit, 100.0, atol=0.5)  # subspace alone: finite-record mean effects
-    mdl = identify_run(t, u + 2.0, y - 1.0, order="auto", pem=True)
+    mdl = identify_run(t, u + 2.0, y - 1.0, order="auto", pem=True, strictly_proper=False)
     assert mdl.order == 4
     assert_allclose(mdl.u_mean, u.mean(0) + 2.0, rtol=0, atol=1e-12)
     assert_allclose(mdl.fit, 100.0, atol=1e-6)  # PEM (with output offset) is exact on clean data

@@ -1,0 +1,83 @@
+"""`gustcli identify` and `gustcli bound` on files, as a user runs them (identify/bound issue)."""
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy.signal import max_len_seq
+
+from gustcli.ident.freqresp import freqresp_modelset, freqresp_ss
+
+
+def _system(gain):
+    """A 2x2 order-2 discrete system (one lightly damped mode at 8 Hz, dt 1 ms), scaled per run."""
+    dt, f, zeta = 1e-3, 8.0, 0.05
+    w = 2 * np.pi * f
+    r, th = np.exp(-zeta * w * dt), w * np.sqrt(1 - zeta**2) * dt
+    A = r * np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+    B = gain * np.array([[0.02, 0.01], [0.0, 0.03]])
+    C = np.array([[1.0, 0.0], [0.3, 1.0]])
+    return A, B, C, np.zeros((2, 2)), dt
+
+
+def _make_csv(path, gains=(1.0, 1.1, 0.9, 1.05), delay=(5, 2), n=6000, noise=0.02):
+    rng = np.random.default_rng(42)
+    frames = []
+    for k, g in enumerate(gains):
+        A, B, C, D, dt = _system(g)
+        u = np.column_stack([max_len_seq(12, state=np.r_[1, np.zeros(11, int)] if j == 0 else None,
+                                         length=n)[0] * 2.0 - 1 for j in range(2)])
+        u[:, 1] = np.roll(u[:, 1], 1000 + 300 * k)
+        ud = np.column_stack([np.r_[np.zeros(d), u[: n - d, j]] for j, d in enumerate(delay)])
+        x = np.zeros(2)
+        y = np.zeros((n, 2))
+        for i in range(n):
+            y[i] = C @ x
+            x = A @ x + B @ ud[i]
+        y += noise * y.std(axis=0) * rng.standard_normal(y.shape)
+        frames.append(pd.DataFrame({"t": np.arange(n) * dt, "u_left": u[:, 0], "u_right": u[:, 1],
+                                    "y_cd": y[:, 0] + 0.4, "y_cs": y[:, 1], "run": f"op{k}",
+                                    "op_re": 3e5 + 1e5 * k}))
+    pd.concat(frames).to_csv(path, index=False)
+
+
+def test_identify_then_bound(project, cli, tmp_path):
+    csv = tmp_path / "prbs.csv"
+    _make_csv(csv)
+    out = tmp_path / "models.npz"
+    r = cli(project, "identify", str(csv), "-o", str(out), "--order", "2")
+    assert r.returncode == 0, r.stderr
+    assert "fit cd" in r.stdout and "op3" in r.stdout
+    with np.load(out, allow_pickle=False) as z:
+        m = {k: z[k] for k in z.files}
+    assert m["A"].shape == (4, 2, 2) and m["B"].shape == (4, 2, 2) and m["delay"].shape == (4, 2)
+    np.testing.assert_array_equal(m["delay"], [[5, 2]] * 4)  # planted delays, exactly
+    assert list(m["inputs"]) == ["left", "right"] and list(m["runs"]) == ["op0", "op1", "op2", "op3"]
+    np.testing.assert_allclose(m["op_values"][:, 0], [3e5, 4e5, 5e5, 6e5])
+    assert (m["fit"] > 90).all()
+    # frequency response of run 1 against the generating system (1.1x gain), 0.5-100 Hz
+    f = np.logspace(np.log10(0.5), 2, 60)
+    G = freqresp_modelset(m["A"], m["B"], m["C"], m["D"], float(m["dt"]), f, m["delay"])[1]
+    A, B, C, D, dt = _system(1.1)
+    G0 = freqresp_ss(A, B, C, D, dt, f, [5, 2])
+    rel = np.linalg.norm(G - G0, axis=(1, 2)) / np.linalg.norm(G0, axis=(1, 2))
+    assert rel.max() < 0.05  # "within a few percent of the truth"
+    assert (tmp_path / "models.fits.parquet").is_file()
+
+    bound = tmp_path / "b.npz"
+    r = cli(project, "bound", str(out), "-o", str(bound))
+    assert r.returncode == 0, r.stderr
+    assert "max l_o" in r.stdout
+    with np.load(bound, allow_pickle=False) as z:
+        b = {k: z[k] for k in z.files}
+    assert (b["w_abs"] >= b["l_o"] * (1 - 1e-9)).all()
+    # the planted spread is a pure gain change of at most 10 % around the nominal: l_o ≈ 0.1–0.2
+    assert 0.05 < b["l_o"][b["freq_hz"] < 20].max() < 0.3
+
+
+def test_identify_refuses_short_run(project, cli, tmp_path):
+    csv = tmp_path / "short.csv"
+    pd.DataFrame({"t": np.arange(12) * 1e-3, "u_a": np.tile([0.0, 1.0], 6), "y_b": np.arange(12.0)}).to_csv(
+        csv, index=False)
+    r = cli(project, "identify", str(csv), "--order", "4", "-o", str(tmp_path / "o.npz"))
+    assert r.returncode == 2 and str(csv) in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "o.npz").exists()
