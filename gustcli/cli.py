@@ -230,7 +230,9 @@ def _fmt_num(v):
 
 def _headline_line(row):
     unit = row.get("unit") or ""
-    return (f"{row.get('quantity', '')[:44]:<44} published {_fmt_num(row.get('published')):>9} {unit:<4} "
+    q = row.get("quantity", "")
+    q = q if len(q) <= 58 else q[:57] + "…"
+    return (f"{q:<58} published {_fmt_num(row.get('published')):>9} {unit:<4} "
             f"reproduced {_fmt_num(row.get('reproduced')):>9} {unit:<4} {row.get('verdict', '')}")
 
 

@@ -12,6 +12,11 @@ __all__ = ["STAGES", "ALWAYS_HASHED", "get_stage"]
 # Files every stage's code hash includes: the artefact format is part of the output.
 ALWAYS_HASHED = ("artefacts.py", "stages/base.py")
 _SACCON = ("rigs/saccon.py", "stages/saccon.py")
+_TDT_M = "gustcli.stages.tdt2025"
+_TDT_RIG = ("stages/tdt2025.py", "rigs/tdt2025.py", "plants/hydraulic_actuator.py", "sim/signals.py")
+_TDT_SYN = ("synth/lqr_feedforward.py", "synth/lqg_multiobjective.py", "synth/hamiltonian.py", "synth/model_reduction.py",
+        "estim/kalman.py")
+# Registry entries proposed for gustcli/stages/registry.py (used here if the registry lacks them).
 
 STAGES = {
     # --- toy stages for the demo campaign (pipeline smoke tests) ---------------------
@@ -68,6 +73,34 @@ STAGES = {
         "gustcli.stages.saccon", "report", ("html", "metrics", "headline"), _SACCON + ("report", "stages/reporting.py"),
         "Report: sec. 5 tables, SINDy coefficients vs eqs. 9-10, plant family (Fig. 7b), Figs. 6, 8, 9.",
         context=("campaign", "published", "doc")),
+    # --- campaign tdt2025 (iawtm-tdt2025-gla) ------------------------------------------------------
+    "tdt2025.acquire": StageSpec(_TDT_M, "acquire", ("gust",), _TDT_RIG,
+                                 "Surrogate rig: open-loop gust characterisation run (vanes eq. 1, 3 deg)."),
+    "tdt2025.actuators": StageSpec(_TDT_M, "actuators", ("fit",), _TDT_RIG + ("ident/greybox.py",),
+                                   "Eq. 2 grey-box aileron fit from PRBS runs (compare Table 3)."),
+    "tdt2025.sniffer": StageSpec(_TDT_M, "sniffer", ("effective", "model"), ("stages/tdt2025.py", "ident/greybox.py"),
+                                 "Effective sniffer delay and scaling (eq. 6, Tables 4/5) and the G2 delay + lag fit "
+                                 "(eqs. 80-83)."),
+    "tdt2025.modes": StageSpec(_TDT_M, "modes", ("modes",), ("stages/tdt2025.py", "rigs/tdt2025.py"),
+                               "Aeroelastic modal frequencies per flight condition (Table 2)."),
+    "tdt2025.synthesize": StageSpec(_TDT_M, "synthesize", ("controller",), _TDT_RIG + _TDT_SYN,
+                                    "Boeing output-weighted LQR feedforward (eqs. 19-30), NASA multi-objective LQG "
+                                    "(eqs. 36-79, 96), Hamiltonian + LQI (eqs. 100-139)."),
+    "tdt2025.simulate": StageSpec(_TDT_M, "simulate", ("timeseries", "metrics"),
+                                  _TDT_RIG + ("sim/tdt2025_loop.py", "estim", "evaluate/metrics.py",
+                                          "synth/lqg_multiobjective.py"),
+                                  "Closed-loop run on the full-order rig, engaged at 6 s with a ramp-in; RMS over "
+                                  "the engaged steady window."),
+    "tdt2025.robustness": StageSpec(_TDT_M, "robustness", ("robustness",), _TDT_RIG + _TDT_SYN + ("sim/tdt2025_loop.py",),
+                                    "Closed-loop spectral radius of every controller with the full-order rig on "
+                                    "every flight condition of Table 2."),
+    "tdt2025.evaluate": StageSpec(_TDT_M, "evaluate", ("metrics",), ("stages/tdt2025.py",),
+                                  "Gather the run metrics; attach the Table 6 and Figs. 17-18 published values.",
+                                  context=("published",)),
+    "tdt2025.report": StageSpec(_TDT_M, "report", ("html", "metrics", "headline"),
+                                ("stages/tdt2025.py", "stages/reporting.py", "report"),
+                                "Report: Table 6 published vs reproduced, Boeing summary, time histories, "
+                                "robustness, sniffer/actuator/modal checks.", context=("campaign", "published", "doc")),
 }
 
 

@@ -157,17 +157,32 @@ def test_index_page(context, tmp_path, representative_model):
     check_page(context, path, "reports-index", banner=False)
 
 
-@pytest.mark.skipif(not (REPO_ROOT / "pipelines" / "demo.toml").is_file() or shutil.which("gustcli") is None,
-                    reason="pipelines/demo.toml or the gustcli CLI is not available yet")
-def test_demo_campaign_via_cli(context, tmp_path):
-    out = tmp_path / "reports"
+CAMPAIGNS = sorted(p.stem for p in (REPO_ROOT / "pipelines").glob("*.toml"))
+
+
+@pytest.fixture(scope="module")
+def built_reports(tmp_path_factory):
+    """Every campaign's report on its [reduced] configuration, built once through the CLI."""
+    tmp = tmp_path_factory.mktemp("all-reports")
+    out = tmp / "reports"
     proc = subprocess.run(
-        ["gustcli", "--cache-dir", str(tmp_path / "cache"), "report", "--campaign", "demo", "--out", str(out)],
-        cwd=REPO_ROOT, capture_output=True, text=True, timeout=600,
+        [sys.executable, "-m", "gustcli.cli", "--quiet", "--cache-dir", str(tmp / "cache"), "report", "--all",
+         "--reduced", "--out", str(out)],
+        cwd=REPO_ROOT, capture_output=True, text=True, timeout=1500,
     )
     assert proc.returncode == 0, proc.stderr[-4000:]
-    pages = sorted(out.rglob("index.html"))
-    assert pages, f"no index.html under {out}"
-    for p in pages:
-        top = p.parent == out
-        check_page(context, p, "cli-reports-index" if top else f"cli-{p.parent.name}", banner=not top)
+    return out
+
+
+@pytest.mark.parametrize("campaign", CAMPAIGNS)
+def test_campaign_report_via_cli(context, built_reports, campaign):
+    page = built_reports / campaign / "index.html"
+    assert page.is_file(), f"no report for {campaign}"
+    check_page(context, page, f"cli-{campaign}")
+
+
+def test_campaign_index_via_cli(context, built_reports):
+    check_page(context, built_reports / "index.html", "cli-reports-index", banner=False)
+    html = (built_reports / "index.html").read_text()
+    for c in CAMPAIGNS:
+        assert f"{c}/index.html" in html

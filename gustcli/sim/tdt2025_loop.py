@@ -1,0 +1,326 @@
+"""Closed-loop simulation of the tdt2025 GLA controllers on the full-order rig.
+
+The rig (``gustcli.rigs.tdt2025``) is simulated at its sample rate; the
+controllers of ``gustcli.synth`` are continuous-time designs discretised here by
+exact zero-order hold (dSPACE runs them at the rig rate).  A run starts open
+loop; the controller output is multiplied by a ramp from 0 to 1 starting at
+``engage_s`` and lasting ``ramp_s`` (paper Sec. V.A: engaged at t ~ 6 s, 2 s
+ramp-in).  The rig clips the commands to +-10 deg (Sec. II.B).
+
+* :func:`discretize_controller`, :func:`discretize_lti` -- ZOH discretisation;
+* :func:`ramp_profile` -- the engagement ramp;
+* :func:`run_feedback` -- step loop for controllers fed by rig sensors
+  (LQG / Hamiltonian with the extended-state KF or the sniffer schemes);
+* :func:`run_feedforward` -- the Boeing controllers, which do not read the
+  wing sensors: the command is a linear filter of the vane estimate, computed
+  in one pass, and the rig is simulated vectorised;
+* :func:`closed_loop_matrix` -- the closed-loop state matrix of a discrete
+  plant with a discretised controller (no ramp, no saturation) for stability
+  checks across the flight-condition grid.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+__all__ = [
+    "DiscreteController",
+    "discretize_lti",
+    "discretize_controller",
+    "ramp_profile",
+    "run_feedback",
+    "filter_signal",
+    "run_feedforward",
+    "closed_loop_matrix",
+    "spectral_radius",
+    "run_gla_case",
+]
+
+
+@dataclass
+class DiscreteController:
+    """``xi[k+1] = A xi + B_u u + B_y y + B_s s``;  ``u_raw = C xi + D_s s``.
+
+    Optional command filter (the NASA 10 Hz Butterworth, applied to the ramped
+    command before the actuators): ``f[k+1] = Af f + Bf u``, ``cmd = Cf f + Df u``.
+    """
+
+    A: np.ndarray
+    B_u: np.ndarray
+    B_y: np.ndarray
+    B_s: np.ndarray
+    C: np.ndarray
+    D_s: np.ndarray
+    dt: float
+    meas: list
+    filt: tuple = None
+
+
+def discretize_lti(A, B, dt):
+    """Exact ZOH discretisation ``(Phi, Gamma)`` of ``dx = A x + B u``.
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+    B : ndarray, shape (n, m)
+    dt : float
+        Sample time [s].
+
+    Returns
+    -------
+    Phi : ndarray, shape (n, n)
+    Gamma : ndarray, shape (n, m)
+    """
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n] = A
+    M[:n, n:] = B
+    E = sla.expm(M * dt)
+    return E[:n, :n], E[:n, n:]
+
+
+def discretize_controller(ctrl, dt, cmd_filter=None):
+    """ZOH-discretise a :class:`~gustcli.synth.lqg_multiobjective.ContinuousController`.
+
+    Parameters
+    ----------
+    ctrl : ContinuousController
+    dt : float
+        Sample time [s].
+    cmd_filter : tuple of ndarray, optional
+        Continuous ``(A, B, C, D)`` command filter (Butterworth) between the
+        ramped command and the actuators.
+
+    Returns
+    -------
+    DiscreteController
+    """
+    B = np.hstack([ctrl.B_u, ctrl.B_y, ctrl.B_s])
+    Phi, G = discretize_lti(ctrl.A, B, dt)
+    m, p = ctrl.B_u.shape[1], ctrl.B_y.shape[1]
+    filt = None
+    if cmd_filter is not None:
+        Af, Bf, Cf, Df = cmd_filter
+        Pf, Gf = discretize_lti(np.asarray(Af), np.asarray(Bf), dt)
+        filt = (Pf, Gf, np.asarray(Cf), np.asarray(Df))
+    return DiscreteController(Phi, G[:, :m], G[:, m : m + p], G[:, m + p :], ctrl.C, ctrl.D_s, dt,
+                              list(ctrl.meas), filt)
+
+
+def ramp_profile(t, engage_s, ramp_s):
+    """Engagement ramp: 0 before ``engage_s``, linear to 1 over ``ramp_s`` seconds.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+    engage_s, ramp_s : float
+
+    Returns
+    -------
+    r : ndarray, shape (N,)
+    """
+    if engage_s is None:
+        return np.zeros_like(t)
+    if ramp_s <= 0:
+        return (t >= engage_s).astype(float)
+    return np.clip((t - engage_s) / ramp_s, 0.0, 1.0)
+
+
+def run_feedback(rig, ctrl, n_steps, ramp, ext=None, record=None):
+    """Step the rig with a sensor-feedback controller.
+
+    Parameters
+    ----------
+    rig : RigSimulator-like
+        ``measure() -> (p,)``, ``step(cmd)`` (clips), ``output_names``.
+    ctrl : DiscreteController
+    n_steps : int
+    ramp : ndarray, shape (n_steps,)
+        Engagement factor per sample.
+    ext : ndarray, shape (n_steps, ns), optional
+        External signals (sniffer gust estimate) per sample.
+    record : ndarray, shape (r, nc), optional
+        Controller-state combinations recorded every sample.
+
+    Returns
+    -------
+    dict
+        ``y`` (N, p) noisy rig outputs, ``u`` (N, m) ramped controller output,
+        ``cmd`` (N, m) command sent to the rig (before clipping), ``rec`` (N, r).
+    """
+    names = list(rig.output_names)
+    midx = np.array([names.index(s) for s in ctrl.meas], dtype=int)
+    ns = ctrl.B_s.shape[1]
+    if ext is None:
+        ext = np.zeros((n_steps, ns))
+    m = ctrl.C.shape[0]
+    xi = np.zeros(ctrl.A.shape[0])
+    Bcat = np.hstack([ctrl.B_u, ctrl.B_y, ctrl.B_s])
+    Ac, Cc, Ds = ctrl.A, ctrl.C, ctrl.D_s
+    if ctrl.filt is not None:
+        Pf, Gf, Cf, Df = ctrl.filt
+        f = np.zeros(Pf.shape[0])
+    Y = np.empty((n_steps, len(names)))
+    U = np.empty((n_steps, m))
+    CMD = np.empty((n_steps, m))
+    REC = None if record is None else np.empty((n_steps, record.shape[0]))
+    for k in range(n_steps):
+        y = rig.measure()
+        Y[k] = y
+        if REC is not None:
+            REC[k] = record @ xi
+        s = ext[k]
+        u = ramp[k] * (Cc @ xi + Ds @ s)
+        U[k] = u
+        xi = Ac @ xi + Bcat @ np.concatenate([u, y[midx], s])
+        if ctrl.filt is not None:
+            cmd = Cf @ f + Df @ u
+            f = Pf @ f + Gf @ u
+        else:
+            cmd = u
+        CMD[k] = cmd
+        rig.step(cmd)
+    return {"y": Y, "u": U, "cmd": CMD, "rec": REC}
+
+
+def filter_signal(ctrl, s):
+    """Run a controller that reads only external signals (no feedback) over a record.
+
+    Parameters
+    ----------
+    ctrl : DiscreteController
+        ``B_y`` and ``B_u`` must be empty / zero (Boeing feedforward, eqs. 29-30).
+    s : ndarray, shape (N, ns)
+
+    Returns
+    -------
+    u_raw : ndarray, shape (N, m)
+    """
+    N = s.shape[0]
+    xi = np.zeros(ctrl.A.shape[0])
+    X = np.empty((N, xi.size))
+    Bs_s = s @ ctrl.B_s.T  # (N, n)
+    A = ctrl.A
+    for k in range(N):
+        X[k] = xi
+        xi = A @ xi + Bs_s[k]
+    return X @ ctrl.C.T + s @ ctrl.D_s.T
+
+
+def run_feedforward(rig, ctrl, s, ramp):
+    """Boeing feedforward run: command from the vane estimate, rig simulated vectorised.
+
+    Parameters
+    ----------
+    rig : RigSimulator-like with ``simulate(cmd) -> RigRun``
+    ctrl : DiscreteController
+    s : ndarray, shape (N, 3)
+        Estimated vane position/rate/acceleration at the model.
+    ramp : ndarray, shape (N,)
+
+    Returns
+    -------
+    run : RigRun
+    u : ndarray, shape (N, m)
+        Ramped command (before clipping).
+    """
+    u = ramp[:, None] * filter_signal(ctrl, s)
+    return rig.simulate(u), u
+
+
+def closed_loop_matrix(Phi, G_u, C, D_u, ctrl, meas_rows):
+    """Closed-loop state matrix of a discrete plant with a discrete controller.
+
+    Plant ``x+ = Phi x + G_u cmd``, ``y = C x + D_u cmd`` (measured rows
+    ``meas_rows``); controller as in :func:`run_feedback` with ramp = 1, no
+    saturation, zero external signal.  A direct feedthrough ``D_u`` from the
+    command to a measured output is taken one sample late, as in the loop
+    (``measure()`` precedes ``step()``).
+
+    Returns
+    -------
+    Acl : ndarray, shape (n + nc + nf, n + nc + nf)
+    """
+    n = Phi.shape[0]
+    nc = ctrl.A.shape[0]
+    Cm = C[meas_rows]
+    if np.any(D_u[meas_rows]):
+        raise ValueError("command feedthrough to a measured output is not supported")
+    # u = Cc xi ; xi+ = A xi + B_u u + B_y Cm x
+    Kc = ctrl.C
+    if ctrl.filt is None:
+        top = np.hstack([Phi, G_u @ Kc])
+        mid = np.hstack([ctrl.B_y @ Cm, ctrl.A + ctrl.B_u @ Kc])
+        return np.vstack([top, mid])
+    Pf, Gf, Cf, Df = ctrl.filt
+    nf = Pf.shape[0]
+    # cmd = Cf f + Df u
+    top = np.hstack([Phi, G_u @ Df @ Kc, G_u @ Cf])
+    mid = np.hstack([ctrl.B_y @ Cm, ctrl.A + ctrl.B_u @ Kc, np.zeros((nc, nf))])
+    bot = np.hstack([np.zeros((nf, n)), Gf @ Kc, Pf])
+    return np.vstack([top, mid, bot])
+
+
+def spectral_radius(A):
+    """Largest eigenvalue modulus of a square matrix (< 1: discrete-time stable)."""
+    return float(np.max(np.abs(np.linalg.eigvals(A)))) if A.size else 0.0
+
+
+def _open_loop_record(rig, n_steps, vectorised):
+    rig.reset()
+    if vectorised:
+        run = rig.simulate(np.zeros((n_steps, 3)))
+        return np.column_stack([run.signals[nm] for nm in rig.output_names])
+    Y = np.empty((n_steps, len(rig.output_names)))
+    zero = np.zeros(3)
+    for k in range(n_steps):
+        Y[k] = rig.measure()
+        rig.step(zero)
+    return Y
+
+
+def run_gla_case(rig, ctrl, n_steps, engage_s, ramp_s, external=None, feedforward=False, record=None):
+    """One GLA run: open-loop reference pass, then the run with the controller engaged.
+
+    Both passes start from the rig's reset state with the same noise stream, so
+    the sniffer record seen by the estimators is identical in both (the sniffer
+    does not depend on the wing) and the open-loop pass is the reference of the
+    RMS reductions.
+
+    Parameters
+    ----------
+    rig : RigSimulator-like
+        ``reset()``, ``measure()``, ``step()``, ``simulate()``, ``output_names``, ``dt``.
+    ctrl : DiscreteController
+    n_steps : int
+    engage_s, ramp_s : float
+        Engagement time and ramp-in duration [s].
+    external : callable, optional
+        ``external(Y_open_loop) -> (N, ns)`` external signals for the controller
+        (vane estimate from the sniffer), computed from the open-loop pass.
+    feedforward : bool
+        The controller reads no sensor (Boeing): vectorised rig simulation.
+    record : ndarray, shape (r, nc), optional
+        Rows of controller-state combinations to record (e.g. the gust estimate).
+
+    Returns
+    -------
+    dict
+        ``t`` (N,), ``y_ol``, ``y_cl`` (N, p), ``cmd`` (N, m) command before
+        clipping, ``ramp`` (N,), ``ext`` (N, ns), ``rec`` (N, r).
+    """
+    dt = rig.dt
+    t = dt * np.arange(n_steps)
+    Y_ol = _open_loop_record(rig, n_steps, vectorised=True if feedforward else False)
+    ext = external(Y_ol) if external is not None else np.zeros((n_steps, ctrl.B_s.shape[1]))
+    ramp = ramp_profile(t, engage_s, ramp_s)
+    rig.reset()
+    rec = None
+    if feedforward:
+        run, cmd = run_feedforward(rig, ctrl, ext, ramp)
+        Y_cl = np.column_stack([run.signals[nm] for nm in rig.output_names])
+    else:
+        out = run_feedback(rig, ctrl, n_steps, ramp, ext, record=record)
+        Y_cl, cmd, rec = out["y"], out["cmd"], out.get("rec")
+    return {"t": t, "y_ol": Y_ol, "y_cl": Y_cl, "cmd": cmd, "ramp": ramp, "ext": ext, "rec": rec}

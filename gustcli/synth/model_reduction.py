@@ -1,0 +1,253 @@
+"""Model reduction for the tdt2025 gust-load-alleviation designs.
+
+Two reductions are used by the IAWTM control laws (iawtm-tdt2025-gla):
+
+* :func:`harmonic_residualize` -- the NASA single-frequency steady-state
+  reduction (paper eqs. 36-50): removed states ``r`` (aero lags, anti-aliasing
+  filters, high structural modes) are replaced by their sinusoidal steady state
+  at the gust frequency, ``r = K_z z + K_v v + K_w w``, with the gains solved
+  from the Sylvester equations (46)-(48).  Exact at ``omega_g`` for the forced
+  response, approximate elsewhere.
+* :func:`band_truncate` -- the Boeing "band of interest" reduction
+  (Sec. IV.A.2, eqs. 25-26): modal decomposition, keep the modes whose natural
+  frequency lies in the band, DC-matched residualisation of the others.
+
+Both functions are pure numpy/scipy and return residuals of every solve.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as sla
+
+from gustcli.errors import NumericalError
+
+__all__ = [
+    "harmonic_generator_pairs",
+    "harmonic_generator_chain",
+    "gust_generator",
+    "sylvester_steady_state",
+    "ReducedModel",
+    "harmonic_residualize",
+    "band_truncate",
+]
+
+
+def harmonic_generator_pairs(n, omega):
+    """Generator ``G`` with ``dz/dt = G z`` for ``z = [q; qdot]`` at one frequency.
+
+    Parameters
+    ----------
+    n : int
+        Number of generalised coordinates (``z`` has ``2 n`` entries).
+    omega : float
+        Frequency [rad/s].
+
+    Returns
+    -------
+    G : ndarray, shape (2n, 2n)
+        ``[[0, I], [-omega^2 I, 0]]`` (paper eqs. 38-42: ``qddot = -omega^2 q``).
+    """
+    I = np.eye(n)
+    Z = np.zeros((n, n))
+    return np.block([[Z, I], [-omega**2 * I, Z]])
+
+
+def harmonic_generator_chain(m, omega):
+    """Generator for the actuator signal vector ``[delta; delta_dot; delta_ddot]``.
+
+    Parameters
+    ----------
+    m : int
+        Number of surfaces.
+    omega : float
+        Frequency [rad/s].
+
+    Returns
+    -------
+    G : ndarray, shape (3m, 3m)
+        ``d/dt [d, d', d''] = [d', d'', -omega^2 d']`` (paper eq. 42, actuator terms).
+    """
+    I = np.eye(m)
+    Z = np.zeros((m, m))
+    return np.block([[Z, I, Z], [Z, Z, I], [Z, -omega**2 * I, Z]])
+
+
+def gust_generator(omega):
+    """Gust disturbance generator ``A_w`` of paper eq. (63), shape (2, 2)."""
+    return np.array([[0.0, 1.0], [-omega**2, 0.0]])
+
+
+def sylvester_steady_state(A_rr, G, rhs):
+    """Solve ``K G - A_rr K = rhs`` (paper eqs. 46-48) and return its residual.
+
+    Parameters
+    ----------
+    A_rr : ndarray, shape (nr, nr)
+        Dynamics of the removed states (must have no eigenvalue shared with ``G``).
+    G : ndarray, shape (nz, nz)
+        Generator of the signal the removed states are driven by.
+    rhs : ndarray, shape (nr, nz)
+        Coupling into the removed states.
+
+    Returns
+    -------
+    K : ndarray, shape (nr, nz)
+    residual : float
+        ``||K G - A_rr K - rhs||_F / max(1, ||rhs||_F)``.
+    """
+    # scipy solves a X + X b = q; here a = -A_rr, b = G.
+    K = sla.solve_sylvester(-A_rr, G, rhs)
+    res = np.linalg.norm(K @ G - A_rr @ K - rhs) / max(1.0, np.linalg.norm(rhs))
+    if not np.isfinite(res) or res > 1e-6:
+        raise NumericalError(f"steady-state Sylvester solve failed (relative residual {res:.2e})")
+    return K, float(res)
+
+
+@dataclass
+class ReducedModel:
+    """Result of a reduction: ``dz = A z + B v + E w``, ``y = C z + D v + F w``.
+
+    Attributes
+    ----------
+    A, B, E, C, D, F : ndarray
+        Reduced matrices, shapes (nz,nz), (nz,nv), (nz,nw), (p,nz), (p,nv), (p,nw).
+    keep : ndarray of int
+        Indices (in the input model) of the kept states, in order.
+    gains : dict[str, ndarray]
+        Steady-state maps of the removed states (``K_z``, ``K_v``, ``K_w``).
+    residuals : dict[str, float]
+        Relative residual of every Sylvester solve.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    E: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    F: np.ndarray
+    keep: np.ndarray
+    gains: dict = field(default_factory=dict)
+    residuals: dict = field(default_factory=dict)
+
+
+def harmonic_residualize(A, B, E, C, D, F, remove, G_keep, G_v, G_w):
+    """Single-frequency steady-state removal of states (paper eqs. 36-50).
+
+    The model ``dx = A x + B v + E w``, ``y = C x + D v + F w`` is split into kept
+    states ``z`` and removed states ``r``.  Assuming a sinusoidal steady state at
+    one frequency (``dz = G_keep z``, ``dv = G_v v``, ``dw = G_w w``), the removed
+    states follow ``r = K_z z + K_v v + K_w w`` with (eqs. 46-48)::
+
+        K_z G_keep - A_rr K_z = A_rz
+        K_v G_v    - A_rr K_v = B_r
+        K_w G_w    - A_rr K_w = E_r
+
+    and the reduced model is eqs. (49)-(50).
+
+    Parameters
+    ----------
+    A, B, E : ndarray, shapes (n, n), (n, nv), (n, nw)
+    C, D, F : ndarray, shapes (p, n), (p, nv), (p, nw)
+    remove : array_like of int
+        Indices of the states to remove.
+    G_keep : ndarray, shape (n - nr, n - nr)
+        Harmonic generator of the kept states (in kept order).
+    G_v : ndarray, shape (nv, nv)
+        Harmonic generator of the input signal ``v`` (e.g. actuator position,
+        rate, acceleration, :func:`harmonic_generator_chain`).
+    G_w : ndarray, shape (nw, nw)
+        Disturbance generator (eq. 63).
+
+    Returns
+    -------
+    ReducedModel
+    """
+    A = np.asarray(A, float)
+    n = A.shape[0]
+    r = np.asarray(sorted(set(int(i) for i in remove)), dtype=int)
+    z = np.setdiff1d(np.arange(n), r)
+    A_rr, A_rz = A[np.ix_(r, r)], A[np.ix_(r, z)]
+    A_zr, A_zz = A[np.ix_(z, r)], A[np.ix_(z, z)]
+    Kz, rz = sylvester_steady_state(A_rr, G_keep, A_rz)  # eq. 46
+    Kv, rv = sylvester_steady_state(A_rr, G_v, B[r])  # eq. 47
+    Kw, rw = sylvester_steady_state(A_rr, G_w, E[r])  # eq. 48
+    return ReducedModel(
+        A=A_zz + A_zr @ Kz,  # eq. 49
+        B=B[z] + A_zr @ Kv,
+        E=E[z] + A_zr @ Kw,
+        C=C[:, z] + C[:, r] @ Kz,  # eq. 50
+        D=D + C[:, r] @ Kv,
+        F=F + C[:, r] @ Kw,
+        keep=z,
+        gains={"K_z": Kz, "K_v": Kv, "K_w": Kw},
+        residuals={"sylvester_Kz": rz, "sylvester_Kv": rv, "sylvester_Kw": rw},
+    )
+
+
+def band_truncate(A, B, C, D, band_hz, keep_states=None):
+    """Modal reduction to a frequency band with DC-matched residualisation.
+
+    The state matrix is brought to block-diagonal real modal form (eigenvalues
+    grouped by conjugate pairs).  Modes whose natural frequency ``|lambda|/2pi``
+    lies inside ``band_hz`` are kept; the others are residualised so that the
+    DC gain is preserved (the "band of interest" reduction of Sec. IV.A.2).
+
+    Parameters
+    ----------
+    A, B, C, D : ndarray, shapes (n, n), (n, m), (p, n), (p, m)
+    band_hz : (float, float)
+        Kept band [Hz] of modal natural frequencies.
+    keep_states : array_like of bool, shape (n,), optional
+        States whose dominant modes are always kept (e.g. gust convection
+        states); a mode is kept if its eigenvector has most of its weight on
+        these states.
+
+    Returns
+    -------
+    Ar, Br, Cr, Dr : ndarray
+        Reduced model (modal coordinates).
+    info : dict
+        ``kept_hz`` (natural frequencies kept), ``n_removed``.
+    """
+    A = np.asarray(A, float)
+    n = A.shape[0]
+    lam, V = np.linalg.eig(A)
+    order = np.lexsort((lam.imag, np.abs(lam)))
+    lam, V = lam[order], V[:, order]
+    # real modal basis: for each conjugate pair use (Re v, Im v)
+    cols, freqs, used = [], [], np.zeros(n, bool)
+    for i in range(n):
+        if used[i]:
+            continue
+        used[i] = True
+        if abs(lam[i].imag) > 1e-9 * max(1.0, abs(lam[i])):
+            tol = 1e-6 * max(1.0, abs(lam[i]))
+            j = next(k for k in range(i + 1, n) if not used[k] and abs(lam[k] - lam[i].conj()) < tol)
+            used[j] = True
+            cols.append(np.column_stack([V[:, i].real, V[:, i].imag]))
+            freqs += [abs(lam[i]) / (2 * np.pi)] * 2
+        else:
+            cols.append(V[:, i].real[:, None])
+            freqs.append(abs(lam[i]) / (2 * np.pi))
+    T = np.hstack(cols)
+    freqs = np.asarray(freqs)
+    Ti = np.linalg.inv(T)
+    Am, Bm, Cm = Ti @ A @ T, Ti @ B, C @ T
+    keep = (freqs >= band_hz[0]) & (freqs <= band_hz[1])
+    if keep_states is not None:
+        ks = np.asarray(keep_states, bool)
+        w = np.abs(T) ** 2
+        keep |= w[ks].sum(0) / np.maximum(w.sum(0), 1e-300) > 0.5
+    # keep conjugate partners together
+    k, e = np.where(keep)[0], np.where(~keep)[0]
+    if e.size == 0:
+        return Am, Bm, Cm, np.asarray(D, float).copy(), {"kept_hz": freqs, "n_removed": 0}
+    A11, A12, A21, A22 = Am[np.ix_(k, k)], Am[np.ix_(k, e)], Am[np.ix_(e, k)], Am[np.ix_(e, e)]
+    # DC-matched residualisation: 0 = A21 x1 + A22 x2 + B2 u
+    X = np.linalg.solve(A22, np.hstack([A21, Bm[e]]))
+    Ar = A11 - A12 @ X[:, : k.size]
+    Br = Bm[k] - A12 @ X[:, k.size :]
+    Cr = Cm[:, k] - Cm[:, e] @ X[:, : k.size]
+    Dr = np.asarray(D, float) - Cm[:, e] @ X[:, k.size :]
+    return Ar, Br, Cr, Dr, {"kept_hz": freqs[k], "n_removed": int(e.size)}
