@@ -101,6 +101,31 @@ STAGES = {
                                 ("stages/tdt2025.py", "stages/reporting.py", "report"),
                                 "Report: Table 6 published vs reproduced, Boeing summary, time histories, "
                                 "robustness, sniffer/actuator/modal checks.", context=("campaign", "published", "doc")),
+    # --- campaign crosswind (crosswind-bluff-body-hinf) --------------------------------------------
+    'crosswind.acquire': StageSpec('gustcli.stages.crosswind', 'acquire', ('prbs',),
+                  ('stages/crosswind.py', 'rigs/crosswind.py', 'plants/actuators.py', 'sim/signals.py'),
+                  'Surrogate rig: PRBS runs at the operating points of one Re_L (secs. 4.1-4.2, eqs. 18-23, Figs. 5-7).'),
+    'crosswind.identify': StageSpec('gustcli.stages.crosswind', 'identify', ('models',),
+                  ('stages/crosswind.py', 'ident'),
+                  '4-state 3x3 discrete flow models per run with identify_run (eqs. 22-23).'),
+    'crosswind.lateral': StageSpec('gustcli.stages.crosswind', 'lateral', ('lateral',),
+                  ('stages/crosswind.py', 'rigs/crosswind.py', 'plants/vehicle.py', 'plants/driver.py'),
+                  'Single-track vehicle and virtual driver at tunnel scale, eq. 24 weights (eqs. 4-14, Table 1).'),
+    'crosswind.bound': StageSpec('gustcli.stages.crosswind', 'bound', ('bound', 'models'),
+                  ('stages/crosswind.py', 'uncertainty', 'ident/freqresp.py', 'rigs/crosswind.py', 'plants/actuators.py'),
+                  'Multiplicative output uncertainty of the overall plant set and its bound w_o (eqs. 24-27).'),
+    'crosswind.synthesize': StageSpec('gustcli.stages.crosswind', 'synthesize', ('controller', 'loops'),
+                  ('stages/crosswind.py', 'synth/hinf.py', 'rigs/crosswind.py', 'plants/actuators.py'),
+                  'Discrete mixed-sensitivity H-infinity (SB10DD), proved in discrete time; robust stability (eqs. 29-35).'),
+    'crosswind.simulate': StageSpec('gustcli.stages.crosswind', 'simulate', ('timeseries', 'setpoints', 'maps'),
+                  ('stages/crosswind.py', 'rigs/crosswind.py', 'synth/reference.py', 'sim', 'plants', 'evaluate/power.py'),
+                  'Set-point look-up and reference filter (eq. 36, Fig. 11); gust with closed-loop AFC (Fig. 12).'),
+    'crosswind.evaluate': StageSpec('gustcli.stages.crosswind', 'evaluate', ('metrics',),
+                  ('stages/crosswind.py', 'evaluate/power.py', 'rigs/crosswind.py', 'uncertainty/weights.py'),
+                  'Drag reduction and net power savings (eqs. 15-17), peak reductions, bandwidths, robustness.'),
+    'crosswind.report': StageSpec('gustcli.stages.crosswind', 'report', ('html', 'metrics', 'headline'),
+                  ('stages/crosswind.py', 'stages/reporting.py', 'report', 'synth/hinf.py'),
+                  'Report page: Figs. 8, 10, 11, 12 counterparts and headline table.', context=('campaign', 'published', 'doc')),
 }
 
 

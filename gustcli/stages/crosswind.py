@@ -1,0 +1,601 @@
+"""Stages of the ``crosswind`` campaign (Pfeiffer & King, cross-wind gusts, robust H∞ AFC).
+
+acquire (PRBS runs on the surrogate rig, fan-out over Re_L) → identify (4-state
+3x3 models per run, :func:`gustcli.ident.api.identify_run`) → lateral (driver-
+vehicle model, eq. 14 weights) → bound (l_o eq. 25, w_o eqs. 26-27) →
+synthesize (discrete mixed-sensitivity H∞, eq. 35, robust stability) → simulate
+(set-points Fig. 11, gust Fig. 12) → evaluate (eqs. 15-17, peaks) → report.
+Adapters only: inputs → numerical core → artefacts.
+"""
+
+import numpy as np
+
+__all__ = ["acquire", "identify", "lateral", "bound", "synthesize", "simulate", "evaluate", "report"]
+
+_NOM = (4e5, 0.0, 0.02)
+
+
+def _rig(params):
+    from ..rigs.crosswind import RigParams
+
+    return RigParams()
+
+
+def _label(Re, beta, cmu, rep):
+    return f"Re{Re / 1e5:g}e5_b{beta:g}_c{cmu:g}_r{rep}"
+
+
+def acquire(params, inputs, ctx):
+    """PRBS experiments at the operating points of one Re_L (sec. 4.1-4.2)."""
+    import pandas as pd
+
+    from ..artefacts import Table
+    from ..rigs.crosswind import OperatingPoint, prbs_run, INPUTS, OUTPUTS
+
+    p = _rig(params)
+    Re = float(params["Re"])
+    betas = [float(b) for b in params.get("beta", [0.0, 2.5, 5.0, 7.5, 10.0])]
+    cmus = [float(c) for c in params.get("cmu", [0.012, 0.014, 0.016, 0.018, 0.02, 0.022, 0.024, 0.026, 0.028])]
+    pts = [(b, c, 0) for b in betas for c in cmus]
+    if Re == _NOM[0]:
+        pts += [(_NOM[1], _NOM[2], k + 1) for k in range(int(params.get("repeats", 1)))]
+    frames = []
+    for k, (b, c, rep) in enumerate(pts):
+        # seed index from the operating point's values, independent of the grid
+        idx = int(round(Re / 1e3)) * 100000 + int(round(b * 10)) * 1000 + int(round(c * 1e4)) * 10 + rep
+        op = OperatingPoint(idx, Re, b, c, rep)
+        run = prbs_run(op, duration=float(params.get("duration_s", 5.0)),
+                       amplitude=float(params.get("amplitude", 0.15)), clock=int(params.get("clock", 2)),
+                       seed=int(params["seed"]), p=p)
+        df = pd.DataFrame({"t": run["t"]})
+        for j, n in enumerate(INPUTS):
+            df[f"u_{n}"] = run["u"][:, j]
+        for j, n in enumerate(OUTPUTS):
+            df[f"y_{n}"] = run["y"][:, j]
+        df["run"] = _label(Re, b, c, rep)
+        df["op_Re"], df["op_beta"], df["op_cmu"], df["op_repeat"] = Re, b, c, float(rep)
+        frames.append(df)
+        ctx.progress((k + 1) / len(pts))
+    units = {"t": "s", **{f"u_{n}": "1 (u_a,jet/u_inf)" for n in INPUTS}, **{f"y_{n}": "1" for n in OUTPUTS}}
+    return {"prbs": Table(pd.concat(frames, ignore_index=True), kind="timeseries", units=units)}
+
+
+def identify(params, inputs, ctx):
+    """One 4-state 3x3 discrete model per PRBS run (eqs. 22-23), identify_run."""
+    from ..artefacts import Arrays
+    from ..ident.api import identify_run
+
+    df = inputs["prbs"].frame
+    us = [c for c in df.columns if c.startswith("u_")]
+    ys = [c for c in df.columns if c.startswith("y_")]
+    runs = list(dict.fromkeys(df["run"]))
+    out = {k: [] for k in ("A", "B", "C", "D", "delay", "u_mean", "y_mean", "fit", "op")}
+    for k, lab in enumerate(runs):
+        g = df[df["run"] == lab]
+        m = identify_run(g["t"].to_numpy(), g[us].to_numpy(), g[ys].to_numpy(), order=int(params.get("order", 4)),
+                         holdout=float(params.get("holdout", 0.3)), delays=params.get("delays", [0, 0, 0]),
+                         pem=bool(params.get("pem", True)))
+        for key in ("A", "B", "C", "D", "u_mean", "y_mean", "fit"):
+            out[key].append(np.asarray(getattr(m, key), dtype=float))
+        out["delay"].append(np.asarray(m.delay, dtype=np.int64))
+        out["op"].append(g[["op_Re", "op_beta", "op_cmu", "op_repeat"]].iloc[0].to_numpy(dtype=float))
+        ctx.progress((k + 1) / len(runs))
+    arrays = {k: np.stack(v) for k, v in out.items()}
+    arrays["dt"] = np.array(float(df["t"].iloc[1] - df["t"].iloc[0]))
+    arrays["runs"] = np.array(runs, dtype=str)
+    arrays["inputs"] = np.array([c[2:] for c in us], dtype=str)
+    arrays["outputs"] = np.array([c[2:] for c in ys], dtype=str)
+    return {"models": Arrays(arrays, kind="arrays")}
+
+
+def lateral(params, inputs, ctx):
+    """Driver-vehicle model at tunnel scale (sec. 2.3) and the eq. (24) weights."""
+    from ..artefacts import Arrays
+    from ..rigs.crosswind import tunnel_driver_vehicle
+
+    p = _rig(params)
+    sign = bool(params.get("paper_sign_a21", False))
+    dv = tunnel_driver_vehicle(p, driver=str(params.get("driver", "designed")), paper_sign_a21=sign,
+                               rho=float(params.get("rho", 1.2)))
+    alt = tunnel_driver_vehicle(p, driver="designed", paper_sign_a21=not sign)
+    lit = tunnel_driver_vehicle(p, driver="table1", paper_sign_a21=sign)
+    s = dv["sys"]
+    return {"lateral": Arrays({
+        "A": np.asarray(s.A, float), "B": np.asarray(s.B, float), "C": np.asarray(s.C, float),
+        "D": np.asarray(s.D, float), "w_cS": np.array(dv["w_cS"]), "w_cN": np.array(dv["w_cN"]),
+        "f_weight": np.array(dv["f_weight"]),
+        "crossover_real": np.array(dv["crossover_real"]), "crossover_tunnel": np.array(dv["crossover_tunnel"]),
+        "table1_crossover_real": np.array(dv["table1_crossover_real"]),
+        "table1_deg_as_rad_crossover_real": np.array(_deg_as_rad(sign)),
+        "other_sign_table1_crossover_real": np.array(alt["table1_crossover_real"]),
+        "table1_closed_loop_max_real_pole": np.array(float(np.max(np.linalg.eigvals(lit["sys"].A).real))),
+        "designed_T_P": np.array(dv["driver_real"].T_P), "designed_V_M": np.array(dv["driver_real"].V_M),
+        "q_bar": np.array(dv["q_bar"]), "lam_T": np.array(dv["lam"]["T"]), "lam_L": np.array(dv["lam"]["L"]),
+    }, kind="arrays", meta={"driver": str(params.get("driver", "designed")), "paper_sign_a21": sign})}
+
+
+def _deg_as_rad(sign):
+    from ..plants.driver import DriverParams, crossover, driver_vehicle_open_loop
+    from ..plants.vehicle import VehicleParams
+
+    return crossover(driver_vehicle_open_loop(VehicleParams(), DriverParams(), sign, use_rad=False))
+
+
+def _Cy(lat):
+    from ..rigs.crosswind import output_matrix
+
+    return output_matrix(float(lat["w_cS"]), float(lat["w_cN"]))
+
+
+def bound(params, inputs, ctx):
+    """l_o(ω) of the overall plant set (eq. 25) and its first-order bound w_o (eqs. 26-27)."""
+    from ..artefacts import Arrays
+    from ..ident.freqresp import freqresp_modelset
+    from ..rigs.crosswind import actuator_freqresp
+    from ..uncertainty.multiplicative import output_uncertainty
+    from ..uncertainty.weights import fit_uncertainty_weight
+
+    p = _rig(params)
+    parts = [g.artefact for g in inputs["models"]]
+    cat = {k: np.concatenate([a[k] for a in parts]) for k in
+           ("A", "B", "C", "D", "delay", "u_mean", "y_mean", "fit", "op", "runs")}
+    op = cat["op"]
+    nom = [i for i in range(len(op)) if tuple(op[i, :3]) == _NOM and op[i, 3] == 0]
+    if not nom:
+        from ..errors import InputError
+        raise InputError("no model at the nominal point Re_L=4e5, beta_w=0, c_mu=0.02 (repeat 0)")
+    nom = nom[0]
+    Cy = _Cy(inputs["lateral"])
+    dt = float(parts[0]["dt"])
+    # identification is informative only where the flow-model input (the actuator output) has power:
+    # f_max_hz (TOML) limits the l_o grid; w_o is extrapolated above it (stated in the report)
+    f = np.geomspace(float(params.get("f_min_hz", 0.01)), min(float(params.get("f_max_hz", 0.499 / dt)), 0.499 / dt),
+                     int(params.get("n_freq", 300)))
+    Gf = freqresp_modelset(cat["A"], cat["B"], cat["C"], cat["D"], dt, f, cat["delay"])  # (N,F,3,3)
+    Gp = np.einsum("ij,nfjk,fkl->nfil", Cy, Gf, actuator_freqresp(f, p))  # eq. 24, actuators in series
+    res = output_uncertainty(Gp, nom, freq_hz=f)
+    num, den, info = fit_uncertainty_weight(f, res.l_o, order=int(params.get("order", 1)), return_info=True)
+    sv = np.linalg.svd(Gp, compute_uv=False)
+    w_abs = np.abs(np.polyval(num, 2j * np.pi * f) / np.polyval(den, 2j * np.pi * f))
+    modelset = {k: cat[k] for k in ("A", "B", "C", "D", "delay", "u_mean", "y_mean", "fit", "runs")}
+    modelset.update(dt=np.array(dt), inputs=parts[0]["inputs"], outputs=parts[0]["outputs"],
+                    nominal=np.array(nom, dtype=np.int64), outlier=np.zeros(len(op), bool),
+                    op_names=np.array(["Re", "beta", "cmu", "repeat"]), op_values=op)
+    return {
+        "bound": Arrays({"freq_hz": f, "sigma_max": sv[:, :, 0], "sigma_min": sv[:, :, -1], "l_o": res.l_o,
+                         "w_num": np.asarray(num, float), "w_den": np.asarray(den, float), "w_abs": w_abs,
+                         "worst": res.worst, "nominal": np.array(nom, dtype=np.int64), "Cy": Cy},
+                        kind="bound", meta={"max_ratio": float(info["max_ratio"])}),
+        "models": Arrays(modelset, kind="modelset"),
+    }
+
+
+def synthesize(params, inputs, ctx):
+    """Discrete mixed-sensitivity H∞ (eqs. 32-35), proved in discrete time; robust stability."""
+    import control
+
+    from ..artefacts import Arrays
+    from ..rigs.crosswind import overall_plant
+    from ..synth import hinf
+
+    p = _rig(params)
+    ms, bd = inputs["models"], inputs["bound"]
+    Cy = np.asarray(bd["Cy"])
+    nom = int(ms["nominal"])
+    G = overall_plant(ms["A"][nom], ms["B"][nom], ms["C"][nom], ms["D"][nom], Cy, p, ms["delay"][nom])
+    ws = hinf.weight_ws(float(params.get("M_S", 2.0)), float(params.get("f_S_hz", 7.0)), float(params.get("A_S", 1e-4)))
+    wu = hinf.weight_wu(float(params.get("f_u_hz", 50.0)))
+    if params.get("w_T", "bound") == "paper":
+        wt = hinf.weight_wo()
+    else:
+        wt = control.tf(np.asarray(bd["w_num"]), np.asarray(bd["w_den"]))
+    res = hinf.mixsyn_discrete(G, ws, wu, wt, gamma_max=float(params.get("gamma_max", 20.0)),
+                               rtol=float(params.get("rtol", 1e-3)))
+    K = res.K
+    S, T, KS = hinf.loop_functions(G, K)
+    f = np.geomspace(0.01, 0.499 / p.dt, int(params.get("n_freq", 600)))
+    bw1 = hinf.sensitivity_bandwidth(S, 0, f)
+    bw2 = hinf.sensitivity_bandwidth(S, 1, f)
+    bands = hinf.bands_above_one(S, f)
+    first = next((b for b in bands if b[1] > max(bw1, bw2)), (np.nan, np.nan))
+    WT_T = control.series(T, res.WT)
+    rs_norm = hinf.hinf_norm_discrete(WT_T)[0]
+    N = ms["A"].shape[0]
+    rho = np.empty(N)
+    for i in range(N):
+        Gi = overall_plant(ms["A"][i], ms["B"][i], ms["C"][i], ms["D"][i], Cy, p, ms["delay"][i])
+        Si = hinf.loop_functions(Gi, K)[0]
+        rho[i] = hinf.closed_loop_spectral_radius(Si)
+    diag = {}
+    scale = float(params.get("diagnose_wu_scale", 0.0))
+    if scale > 0:
+        # diagnostic only (not the paper's weights): how much of the bandwidth gap is W_U against the plant gain
+        rd = hinf.mixsyn_discrete(G, ws, control.tf([scale], [1.0]) * wu, wt, gamma_max=float(params.get("gamma_max", 20.0)),
+                                  rtol=float(params.get("rtol", 1e-3)))
+        Sd = hinf.loop_functions(G, rd.K)[0]
+        diag = {"diag_wu_scale": np.array(scale), "diag_gamma": np.array(rd.gamma),
+                "diag_bandwidth_y1_hz": np.array(hinf.sensitivity_bandwidth(Sd, 0, f)),
+                "diag_bandwidth_y2_hz": np.array(hinf.sensitivity_bandwidth(Sd, 1, f))}
+    Gdc = np.asarray(control.dcgain(G), dtype=float)
+    diag["plant_dc_sv"] = np.linalg.svd(Gdc, compute_uv=False)
+    sv = lambda sys: hinf.sigma_discrete(sys, f)
+    mag = lambda w: np.abs(np.asarray(control.frequency_response(control.c2d(control.ss(w), p.dt, "tustin"),
+                                                                 2 * np.pi * f).magnitude).ravel())
+    from ..synth.hinf import _freqresp
+    Sf = _freqresp(S, f)
+    return {
+        "controller": Arrays({
+            "A": np.asarray(K.A, float), "B": np.asarray(K.B, float), "C": np.asarray(K.C, float),
+            "D": np.asarray(K.D, float), "dt": np.array(p.dt), "gamma": np.array(res.gamma),
+            "norm": np.array(res.norm), "grid_norm": np.array(res.grid_norm), "rho": np.array(res.rho),
+            "bandwidth_y1_hz": np.array(bw1), "bandwidth_y2_hz": np.array(bw2),
+            "waterbed_lo_hz": np.array(first[0]), "waterbed_hi_hz": np.array(first[1]),
+            "rs_max_wt_t": np.array(rs_norm), "rho_models": rho, "Cy": Cy,
+            "u_op": np.asarray(ms["u_mean"][nom], float), **diag,
+        }, kind="statespace"),
+        "loops": Arrays({
+            "freq_hz": f, "S": sv(S), "T": sv(T), "KS": sv(KS), "S11": np.abs(Sf[:, 0, 0]),
+            "S22": np.abs(Sf[:, 1, 1]), "inv_ws": 1 / mag(ws), "inv_wu": 1 / mag(wu), "inv_wt": 1 / mag(wt),
+        }, kind="arrays"),
+    }
+
+
+def simulate(params, inputs, ctx):
+    """Set-points (Fig. 11 versions 1 and 2) and natural vs controlled gust (Fig. 12)."""
+    import control
+    import pandas as pd
+
+    from ..artefacts import Table
+    from ..evaluate.power import net_power_savings
+    from ..rigs import crosswind as rig
+    from ..synth.reference import setpoint_table, steady_gain
+
+    p = _rig(params)
+    kc, lat = inputs["controller"], inputs["lateral"]
+    Cy = np.asarray(kc["Cy"])
+    K = control.ss(kc["A"], kc["B"], kc["C"], kc["D"], float(kc["dt"]))
+    Re = float(params.get("Re", 4e5))
+    a = rig.slot_area_ratios(p)
+    sy = lambda b, u: rig.steady_outputs(b, u, Cy, Re, p)
+    sav = lambda b, u: float(net_power_savings(sy(b, u)[0], sy(b, np.zeros(3))[0], u, a))
+    k = steady_gain(lambda b: sy(b, np.zeros(3))[1])
+    betas = np.linspace(0.0, float(params.get("beta_max_table", 10.0)), int(params.get("n_table", 11)))
+    u_op = np.asarray(kc["u_op"], float)
+    bounds = [(0.0, p.u_max)] * 3
+    v1 = setpoint_table(betas, sy, sav, lambda b: 0.0, u_op, bounds)
+    v2 = setpoint_table(betas, sy, sav, lambda b: k * b, u_op, bounds)
+    nat = np.array([sy(b, np.zeros(3)) for b in betas])
+    sp = pd.DataFrame({"beta": betas, "cD_nat": nat[:, 0], "y2_nat": nat[:, 1],
+                       "r1_v1": v1["r1"], "y2_v1": v1["y2"], "savings_v1": v1["savings"], "ok_v1": v1["success"],
+                       "r1_v2": v2["r1"], "y2_v2": v2["y2"], "savings_v2": v2["savings"], "ok_v2": v2["success"]})
+    for j, n in enumerate(rig.INPUTS):
+        sp[f"u_{n}_v1"], sp[f"u_{n}_v2"] = v1["u"][:, j], v2["u"][:, j]
+    dt = p.dt
+    t = np.arange(int(round(float(params.get("t_start_s", -0.3)) / dt)),
+                  int(round(float(params.get("t_end_s", 2.0)) / dt))) * dt
+    bpk = float(params.get("beta_peak", 10.0))
+    run = rig.gust_experiment(K, Cy, (betas, v2["r1"]), k, t=t, Re=Re, beta_peak=bpk, u_op=u_op,
+                              f_F=float(params.get("f_F_hz", 1.2)), seed=int(params["seed"]), p=p)
+    natr = rig.natural_gust_run(t, Re, bpk, p)
+    sysl = control.ss(lat["A"], lat["B"], lat["C"], lat["D"])
+    ln = rig.lateral_response(sysl, dt, natr["c"][:, 1], natr["c"][:, 2])
+    lc = rig.lateral_response(sysl, dt, run["c"][:, 1], run["c"][:, 2])
+    df = pd.DataFrame({"t": t, "t_star": t / p.t_conv(Re), "beta": run["beta"], "pt": run["pt"],
+                       "r1": run["r"][:, 0], "r2": run["r"][:, 1], "y1": run["y"][:, 0], "y2": run["y"][:, 1]})
+    y_nat = natr["c"] @ Cy.T
+    df["y1_nat"], df["y2_nat"] = y_nat[:, 0], y_nat[:, 1]
+    for j, n in enumerate(rig.OUTPUTS):
+        df[n], df[f"{n}_nat"] = run["c"][:, j], natr["c"][:, j]
+    for j, n in enumerate(rig.INPUTS):
+        df[f"u_{n}"], df[f"ujet_{n}"] = run["u"][:, j], run["u_jet"][:, j]
+    df["saturated"] = run["saturated"].any(axis=1)
+    for kk in ("y_l", "a_l", "r", "delta"):
+        df[kk], df[f"{kk}_nat"] = lc[kk], ln[kk]
+    # steady symmetric-blowing maps at several Re (Fig. 6 counterpart), eq. 17 with the slot geometry
+    cm = np.linspace(0.0, 0.04, 41)
+    uu = rig.symmetric_velocity(cm, p)[:, None] * np.ones(3)
+    maps = []
+    for R in (3e5, 4e5, 5e5, 6e5):
+        cDm = rig.steady_coefficients(R, 0.0, uu, p)[:, 0]
+        cD0m = rig.steady_coefficients(R, 0.0, np.zeros(3), p)[0]
+        maps.append(pd.DataFrame({"Re": R, "cmu": cm, "cD": cDm, "cpb": rig.base_pressure(cDm, cD0m, p),
+                                  "net_savings": net_power_savings(cDm, cD0m, uu, a)}))
+    ctx.progress(1.0)
+    return {"maps": Table(pd.concat(maps, ignore_index=True), kind="table"),
+            "timeseries": Table(df, kind="timeseries", units={"t": "s", "beta": "deg", "y_l": "m", "a_l": "m/s^2",
+                                                             "r": "rad/s", "delta": "rad"},
+                                meta={"k_ref": k, "Re": Re, "beta_peak": bpk}),
+            "setpoints": Table(sp, kind="table", meta={"k_ref": k})}
+
+
+def evaluate(params, inputs, ctx):
+    """Metrics (long format): bandwidths, robustness, drag/power (eqs. 15-17), Fig. 12 peaks."""
+    import pandas as pd
+
+    from ..artefacts import Table
+    from ..evaluate.power import time_averaged_savings, net_power_savings
+    from ..rigs import crosswind as rig
+    from ..uncertainty.weights import first_order_parameters
+
+    p = _rig(params)
+    ts, kc, bd, lat, sp = (inputs[k] for k in ("timeseries", "controller", "bound", "lateral", "setpoints"))
+    df = ts.frame
+    a = rig.slot_area_ratios(p)
+    g = df["t"].to_numpy() >= float(params.get("window_start_s", 0.0))
+    uj = df[[f"ujet_{n}" for n in rig.INPUTS]].to_numpy()
+    sav = time_averaged_savings(df["cD"].to_numpy()[g], df["cD_nat"].to_numpy()[g], uj[g], a)
+    rows = []
+
+    def add(case, metric, value, unit):
+        rows.append(("crosswind", case, metric, float(value), unit, np.nan))
+
+    add("nominal", "bandwidth_y1_hz", kc["bandwidth_y1_hz"], "Hz")
+    add("nominal", "bandwidth_y2_hz", kc["bandwidth_y2_hz"], "Hz")
+    add("nominal", "waterbed_lo_hz", kc["waterbed_lo_hz"], "Hz")
+    add("nominal", "waterbed_hi_hz", kc["waterbed_hi_hz"], "Hz")
+    add("nominal", "hinf_gamma", kc["gamma"], "1")
+    add("nominal", "hinf_closed_loop_norm", kc["norm"], "1")
+    add("nominal", "robust_stability_max_wt_t", kc["rs_max_wt_t"], "1")
+    sv0 = np.asarray(kc["plant_dc_sv"])
+    add("nominal", "plant_dc_sigma_max", sv0[0], "1/u*")
+    add("nominal", "plant_dc_sigma_min", sv0[-1], "1/u*")
+    if "diag_gamma" in kc.arrays:
+        add("diagnostic", "wu_scale", kc["diag_wu_scale"], "1")
+        add("diagnostic", "hinf_gamma_wu_scaled", kc["diag_gamma"], "1")
+        add("diagnostic", "bandwidth_y1_hz_wu_scaled", kc["diag_bandwidth_y1_hz"], "Hz")
+        add("diagnostic", "bandwidth_y2_hz_wu_scaled", kc["diag_bandwidth_y2_hz"], "Hz")
+    rho = np.asarray(kc["rho_models"])
+    add("model set", "robust_stability_ok", float(kc["rs_max_wt_t"] < 1.0 and np.all(rho < 1.0)), "1")
+    add("model set", "n_models", rho.size, "1")
+    add("model set", "n_models_stable", int(np.sum(rho < 1.0)), "1")
+    add("model set", "max_closed_loop_spectral_radius", rho.max(), "1")
+    add("model set", "l_o_max", np.max(bd["l_o"]), "1")
+    add("model set", "l_o_dc", bd["l_o"][0], "1")
+    k_, w1, w2 = first_order_parameters(bd["w_num"], bd["w_den"]) if len(bd["w_num"]) == 2 else (np.nan,) * 3
+    add("model set", "w_o_k", k_, "1")
+    add("model set", "w_o_f1_hz", w1 / (2 * np.pi), "Hz")
+    add("model set", "w_o_f2_hz", w2 / (2 * np.pi), "Hz")
+    add("model set", "w_o_min_ratio_to_l_o", np.min(bd["w_abs"] / np.maximum(bd["l_o"], 1e-300)), "1")
+    add("gust", "drag_reduction_pct", 100 * sav["drag_reduction"], "%")
+    add("gust", "net_power_savings_pct", 100 * sav["net_savings"], "%")
+    add("gust", "jet_power_pct", 100 * float(np.sum(sav["jet_power"])), "%")
+    for key, name in (("y_l", "lateral_deviation"), ("a_l", "lateral_acceleration"), ("r", "yaw_rate")):
+        pn = np.max(np.abs(df[f"{key}_nat"].to_numpy()))
+        pc = np.max(np.abs(df[key].to_numpy()))
+        add("gust", f"peak_{name}_natural", pn, {"y_l": "m", "a_l": "m/s^2", "r": "rad/s"}[key])
+        add("gust", f"peak_{name}_controlled", pc, {"y_l": "m", "a_l": "m/s^2", "r": "rad/s"}[key])
+        add("gust", f"peak_{name}_reduction_pct", 100 * (1 - pc / pn), "%")
+    u = df[[f"u_{n}" for n in rig.INPUTS]].to_numpy()
+    du = u - np.asarray(kc["u_op"])[None]
+    add("gust", "control_effort_rms", np.sqrt(np.mean(du[g] ** 2)), "1 (u*)")
+    add("gust", "control_effort_max_abs", np.max(np.abs(du[g])), "1 (u*)")
+    add("gust", "cmu_max", np.max(rig.momentum_coefficient(uj, p).sum(axis=1)), "1")
+    add("gust", "saturated_fraction_pct", 100 * float(np.mean(df["saturated"])), "%")
+    add("gust", "beta_peak_deg", np.max(df["beta"]), "deg")
+    # setpoint efficiency at the largest table angle (Fig. 11 versions 1 vs 2)
+    spf = sp.frame
+    add("setpoints", "net_savings_v1_beta_max_pct", 100 * spf["savings_v1"].iloc[-1], "%")
+    add("setpoints", "net_savings_v2_beta_max_pct", 100 * spf["savings_v2"].iloc[-1], "%")
+    add("setpoints", "k_ref_per_deg", sp.meta.get("k_ref", np.nan), "1/deg")
+    # steady maps of the rig (Figs. 6-7), eq. 17 at the published optimum
+    u02 = np.full(3, rig.symmetric_velocity(0.02, p))
+    cD0 = rig.steady_coefficients(p.Re_nom, 0.0, np.zeros(3), p)[0]
+    cD2 = rig.steady_coefficients(p.Re_nom, 0.0, u02, p)[0]
+    add("steady map", "cD_natural", cD0, "1")
+    add("steady map", "cpb_natural", rig.base_pressure(cD0, cD0, p), "1")
+    add("steady map", "drag_reduction_cmu002_pct", 100 * (1 - cD2 / cD0), "%")
+    add("steady map", "net_power_savings_cmu002_pct", 100 * net_power_savings(cD2, cD0, u02, a), "%")
+    # driver-vehicle
+    add("driver-vehicle", "crossover_hz", lat["crossover_real"][0], "Hz")
+    add("driver-vehicle", "phase_reserve_deg", lat["crossover_real"][1], "deg")
+    add("driver-vehicle", "table1_crossover_hz", lat["table1_crossover_real"][0], "Hz")
+    add("driver-vehicle", "table1_phase_reserve_deg", lat["table1_crossover_real"][1], "deg")
+    add("driver-vehicle", "table1_VM_as_rad_crossover_hz", lat["table1_deg_as_rad_crossover_real"][0], "Hz")
+    add("driver-vehicle", "table1_VM_as_rad_phase_reserve_deg", lat["table1_deg_as_rad_crossover_real"][1], "deg")
+    add("driver-vehicle", "table1_paper_sign_crossover_hz", lat["other_sign_table1_crossover_real"][0], "Hz")
+    add("driver-vehicle", "table1_paper_sign_phase_reserve_deg", lat["other_sign_table1_crossover_real"][1], "deg")
+    add("driver-vehicle", "designed_T_P_s", lat["designed_T_P"], "s")
+    add("driver-vehicle", "designed_V_M_deg_per_m", lat["designed_V_M"], "deg/m")
+    add("driver-vehicle", "w_cS", lat["w_cS"], "1")
+    add("driver-vehicle", "w_cN", lat["w_cN"], "1")
+    frame = pd.DataFrame(rows, columns=["campaign", "case", "metric", "value", "unit", "published"])
+    return {"metrics": Table(frame, kind="metrics")}
+
+
+def _published_column(metrics, published):
+    """Fill the metrics' ``published`` column from ``[published].headline``."""
+    m = metrics.copy()
+    for row in published.get("headline", []):
+        sel = (m["case"] == row["case"]) & (m["metric"] == row["metric"])
+        m.loc[sel, "published"] = float(row["value"])
+    return m
+
+
+def report(params, inputs, ctx):
+    """Report page: headline table, Figs. 8a-c, 10, 11, 12 counterparts, notes."""
+    from ..report.figures import bode_magnitude, sigma_plot, time_history, bar_summary
+    from ..report.model import Note, ReportTable
+    from . import reporting
+
+    metrics = _published_column(inputs["metrics"].frame, ctx.published)
+    val = {(c, k): v for c, k, v in zip(metrics["case"], metrics["metric"], metrics["value"])}
+    headline = reporting.published_headline(ctx, metrics)
+    bd, lp, kc = inputs["bound"], inputs["loops"], inputs["controller"]
+    ts, sp = inputs["timeseries"].frame, inputs["setpoints"].frame
+    f = np.asarray(bd["freq_hz"])
+    nom = int(bd["nominal"])
+    figs = []
+    tsn = ts[ts["t_star"] <= 40.0]
+    figs.append(time_history(tsn["t_star"].to_numpy(), {"c_D": tsn["cD_nat"], "c_S": tsn["cS_nat"],
+                                                        "c_N": tsn["cN_nat"], "beta_w [deg]/100": tsn["beta"] / 100.0,
+                                                        "p't/p_t": tsn["pt"]},
+                             number=1, paper_ref="Fig. 5", xlabel="t* = t u_inf / L", ylabel="coefficient",
+                             caption="Natural-flow gust response of the rig (noise-free): drag delayed, side force "
+                                     "fast, yaw moment overshooting", markers=[(0.0, "gust front"), (3.0, "beta rises")]))
+    mp = inputs["maps"].frame
+    figs.append(time_history(mp[mp["Re"] == 4e5]["cmu"].to_numpy(),
+                             {f"{k} Re={R / 1e5:g}e5": mp[mp["Re"] == R][k].to_numpy() for R in (3e5, 4e5, 6e5)
+                              for k in ("cD", "net_savings")},
+                             number=2, paper_ref="Fig. 6", xlabel="c_mu (symmetric blowing)", ylabel="c_D, dP/P0",
+                             caption="Steady maps of the rig: drag coefficient and eq. 17 net power savings for "
+                                     "symmetric blowing at beta_w = 0"))
+    figs.append(sigma_plot(f, np.asarray(bd["sigma_max"]), nominal=nom, number=3, paper_ref="Fig. 8a",
+                           caption="Largest singular value of every identified plant model G_p (actuators, "
+                                   "4-state flow model, eq. 24 outputs) and of the nominal model G_n",
+                           quantity="sigma_max"))
+    figs.append(sigma_plot(f, np.asarray(bd["sigma_min"]), nominal=nom, number=4, paper_ref="Fig. 8b",
+                           caption="Smallest singular value of the model set and of the nominal model",
+                           quantity="sigma_min"))
+    from ..synth.hinf import weight_wo
+    wpap = np.abs([complex(weight_wo()(2j * np.pi * x)) for x in f])
+    figs.append(bode_magnitude(f, {"l_o (eq. 25)": np.asarray(bd["l_o"]), "w_o fitted (eq. 27)": np.asarray(bd["w_abs"])},
+                               {"w_o published (eq. 26)": wpap}, number=5, paper_ref="Fig. 8c", db=False,
+                               caption="Multiplicative output uncertainty l_o of the model set with the fitted "
+                                       "first-order bound w_o and the published eq. 26 bound",
+                               quantity="|l_o|, |w_o|"))
+    fl = np.asarray(lp["freq_hz"])
+    figs.append(bode_magnitude(fl, {"sigma_max(S)": lp["S"][:, 0], "sigma_min(S)": lp["S"][:, -1],
+                                    "|S_11| (y1)": lp["S11"], "|S_22| (y2)": lp["S22"]},
+                               {"1/|w_S|": lp["inv_ws"]}, number=6, paper_ref="Fig. 10a",
+                               caption="Sensitivity S of the discrete H-infinity loop with the inverse weight"))
+    figs.append(bode_magnitude(fl, {"sigma_max(KS)": lp["KS"][:, 0], "sigma_min(KS)": lp["KS"][:, -1]},
+                               {"1/|w_u|": lp["inv_wu"]}, number=7, paper_ref="Fig. 10b",
+                               caption="Control effort KS with the inverse weight"))
+    figs.append(bode_magnitude(fl, {"sigma_max(T)": lp["T"][:, 0], "sigma_min(T)": lp["T"][:, -1]},
+                               {"1/|w_T| = 1/|w_o|": lp["inv_wt"]}, number=8, paper_ref="Fig. 10c",
+                               caption="Complementary sensitivity T with the inverse uncertainty bound"))
+    b = sp["beta"].to_numpy()
+    figs.append(time_history(b, {"r1/c_D,nat version 1 (y2 = 0)": sp["r1_v1"] / sp["cD_nat"],
+                                 "r1/c_D,nat version 2 (y2 = k beta)": sp["r1_v2"] / sp["cD_nat"],
+                                 "net savings v1 [-]": sp["savings_v1"], "net savings v2 [-]": sp["savings_v2"]},
+                             number=9, paper_ref="Fig. 11", xlabel="Cross-wind angle beta_w [deg]",
+                             ylabel="ratio / fraction",
+                             caption="Most efficient drag set-point relative to the natural flow and its net "
+                                     "power savings (eq. 17): version 1 holds y2 = 0, version 2 holds the "
+                                     "natural-flow y2 = k beta_w"))
+    t = ts["t_star"].to_numpy()
+    figs.append(time_history(t, {"beta_w [deg]": ts["beta"], "y1 natural": ts["y1_nat"], "y1 controlled": ts["y1"],
+                                 "r1": ts["r1"], "y2 natural": ts["y2_nat"], "y2 controlled": ts["y2"], "r2": ts["r2"],
+                                 "c_S natural": ts["cS_nat"], "c_S controlled": ts["cS"],
+                                 "c_N natural": ts["cN_nat"], "c_N controlled": ts["cN"]},
+                             number=10, paper_ref="Fig. 12a,c,e,g", xlabel="t* = t u_inf / L", ylabel="coefficient",
+                             caption="Cross-wind gust at Re_L = 4e5: outputs, set-points and coefficients, "
+                                     "natural vs closed-loop AFC", markers=[(0.0, "gust front")]))
+    figs.append(time_history(t, {"y_l natural": ts["y_l_nat"], "y_l controlled": ts["y_l"],
+                                 "a_l natural": ts["a_l_nat"], "a_l controlled": ts["a_l"],
+                                 "yaw rate natural": ts["r_nat"], "yaw rate controlled": ts["r"]},
+                             stacked=True, units={"y_l natural": "m", "y_l controlled": "m", "a_l natural": "m/s2",
+                                                  "a_l controlled": "m/s2", "yaw rate natural": "rad/s",
+                                                  "yaw rate controlled": "rad/s"},
+                             number=11, paper_ref="Fig. 12b,d,f", xlabel="t* = t u_inf / L",
+                             caption="Lateral deviation, lateral acceleration and yaw rate of the driver-vehicle "
+                                     "model (tunnel scale), natural vs controlled"))
+    figs.append(time_history(t, {f"u*_{n} desired": ts[f"u_{n}"] for n in ("r", "l", "ul")},
+                             number=12, paper_ref="Fig. 12i", xlabel="t* = t u_inf / L", ylabel="u_a / u_inf",
+                             caption="Control input (desired normalised blowing velocities) through the gust"))
+    cats = ["lateral deviation", "lateral acceleration", "yaw rate"]
+    figs.append(bar_summary(cats, {"peak reduction [%]": [val[("gust", f"peak_{k}_reduction_pct")] for k in
+                                                          ("lateral_deviation", "lateral_acceleration", "yaw_rate")]},
+                            number=13, paper_ref="Fig. 12b,d,f", ylabel="%",
+                            caption="Reduction of the gust peaks by closed-loop AFC (paper: 'significant', no value)"))
+    dv = [[k, val.get(("driver-vehicle", k))] for k in (
+        "table1_crossover_hz", "table1_phase_reserve_deg", "table1_VM_as_rad_crossover_hz",
+        "table1_VM_as_rad_phase_reserve_deg", "table1_paper_sign_crossover_hz", "table1_paper_sign_phase_reserve_deg",
+        "crossover_hz", "phase_reserve_deg", "designed_T_P_s", "designed_V_M_deg_per_m", "w_cS", "w_cN")]
+    tables = [ReportTable(number=1, caption="Driver-vehicle open loop (real scale; tunnel scale is 6.29x faster)",
+                          columns=["quantity", "value"], rows=dv, paper_ref="Table 1, sec. 2.3.2"),
+              ReportTable(number=2, caption="All metrics", columns=["case", "metric", "value", "unit", "published"],
+                          rows=[[c, m, v, u, (None if not np.isfinite(pb) else pb)] for c, m, v, u, pb in
+                                zip(metrics["case"], metrics["metric"], metrics["value"], metrics["unit"],
+                                    metrics["published"])])]
+    notes = [Note(title, text) for title, text in _notes(val)]
+    failed = []
+    if val[("model set", "n_models_stable")] < val[("model set", "n_models")]:
+        failed.append("controller destabilises at least one identified model")
+    if val[("nominal", "robust_stability_max_wt_t")] >= 1.0:
+        failed.append("||W_T T|| >= 1: robust stability not guaranteed by the bound")
+    model = reporting.campaign_model(ctx, headline=headline, tables=tables, figures=figs, notes=notes)
+    return reporting.report_outputs(model, metrics, failed)
+
+
+def _notes(v):
+    g = lambda c, k: v.get((c, k), float("nan"))
+    return [
+        ("Where the numbers come from",
+         "Everything here runs on a deterministic surrogate rig (gustcli/rigs/crosswind.py), not on tunnel data. "
+         "Rig inputs from the paper: geometry and slot width, 1 kHz, 7-sample actuator delay, about 20 Hz actuator "
+         "bandwidth, c_D = 0.43 and c_p,b = -0.12 unactuated, 15 % drag reduction at c_mu = 0.02 with the net-power "
+         "optimum there, the qualitative shape of Figs. 5-7, 181 operating points over Re_L 3e5-6e5 and beta_w "
+         "0-10 deg, Table 1. Assumed (not in the text): the side-force/yaw-moment slopes and blowing sensitivities, "
+         "the time constants of the actuation and gust paths, the grid of operating points, the slot lengths "
+         "(full edges), noise levels, air density. The spread of the model family was set so that l_o stays below 1 "
+         "(the paper's Fig. 8c statement) for the rig's exact linearisations; l_o and w_o are therefore not "
+        "independent confirmations of eq. 26. "
+         "The steady-map rows of the headline are rig inputs except the net savings at c_mu = 0.02, which eq. 17 "
+         "predicts from the slot geometry."),
+        ("Uncertainty bound from the identified models",
+         f"l_o is evaluated up to 40 Hz only (bound stage f_max_hz): the flow models' input is the measured jet "
+         "velocity, i.e. the actuator output (first order, 20 Hz), so above about twice the actuator bandwidth the "
+         "identification input has little power and the 4-state models' responses are noise (evaluated to "
+         "Nyquist, l_o of the identified set reaches 10-1000 above 100 Hz, mostly because the nominal model itself "
+         "is poorly determined there). Above 40 Hz w_o is an extrapolation, not a verified bound. "
+         f"On the grid, l_o is {g('model set', 'l_o_dc'):.2f} at low frequency and peaks at "
+         f"{g('model set', 'l_o_max'):.2f} (near 40 Hz); the fitted first-order w_o has k = {g('model set', 'w_o_k'):.2f}, "
+         f"zero {g('model set', 'w_o_f2_hz'):.3g} Hz, pole {g('model set', 'w_o_f1_hz'):.3g} Hz, i.e. it rises with "
+         "frequency where eq. 26 falls (0.95 to 0.81): the rig's spread comes from gain and time-constant changes "
+         "that grow with frequency, while the paper's set spreads most at low frequency. The PRBS clock (2 samples "
+         "per bit) and run length (5 s) are assumptions."),
+        ("Closed-loop bandwidth below the published value",
+         f"The discrete H-infinity optimum has gamma = {g('nominal', 'hinf_gamma'):.3g} (proved: the discrete "
+         f"closed-loop norm is {g('nominal', 'hinf_closed_loop_norm'):.4g}). With gamma > 1 the sensitivity is only "
+         "pushed below gamma/|w_S|; for eq. 32 that guarantees a -3 dB bandwidth of only about 2.6 Hz at gamma = 1 "
+         "(less for larger gamma), and the optimum hugs that bound; "
+         f"the result is {g('nominal', 'bandwidth_y1_hz'):.2f} / {g('nominal', 'bandwidth_y2_hz'):.2f} Hz against "
+         "5.6 / 6.4 Hz published. Below and around crossover |K S| is about the inverse plant gain, so "
+         "|W_U K S| ≈ 0.03/|G|: the rig's plant gains are only "
+         f"{g('nominal', 'plant_dc_sigma_min'):.3f}-{g('nominal', 'plant_dc_sigma_max'):.3f} per unit u* at DC and "
+         "fall further through the actuator and flow lags, so W_U K S and W_S S cannot both stay below 1. "
+         + (("Diagnostic (not the paper's weights): with W_U scaled by "
+             f"{g('diagnostic', 'wu_scale'):.2g}, gamma = {g('diagnostic', 'hinf_gamma_wu_scaled'):.3g} and the bandwidths "
+             f"are {g('diagnostic', 'bandwidth_y1_hz_wu_scaled'):.2f} / {g('diagnostic', 'bandwidth_y2_hz_wu_scaled'):.2f} Hz. ")
+            if np.isfinite(g('diagnostic', 'wu_scale')) else "") +
+         "The rest of the gap is the rig's assumed flow time constants (drag poles near 4 and 15 Hz) on top of the "
+         "7-sample delay. The paper's plant gains and flow time constants are not published. The waterbed band "
+         "(|S| > 1) starts accordingly lower than 8 Hz. Eq. 32 as printed puts |w_S| = 1 at 4 Hz, not at 7 Hz as the "
+         "Skogestad-Postlethwaite form (s/M + w_B)/(s + w_B A) would; an off-pipeline trial with that form did not "
+         "raise the bandwidth on this rig (gamma rose instead)."),
+        ("Driver-vehicle loop: Table 1 does not give the published crossover",
+         f"Taken literally (V_M = 0.4017 deg/m converted to rad, C_a in N/rad, the physical sign of a21), the open "
+         f"loop crosses over at {g('driver-vehicle', 'table1_crossover_hz'):.3f} Hz with a phase reserve of "
+         f"{g('driver-vehicle', 'table1_phase_reserve_deg'):.1f} deg: the closed driver-vehicle loop is unstable. "
+         f"Reading V_M as 0.4017 rad/m gives {g('driver-vehicle', 'table1_VM_as_rad_crossover_hz'):.3f} Hz and "
+         f"{g('driver-vehicle', 'table1_VM_as_rad_phase_reserve_deg'):.1f} deg; eq. 6's printed '+' in a21 gives "
+         f"{g('driver-vehicle', 'table1_paper_sign_crossover_hz'):.3f} Hz and "
+         f"{g('driver-vehicle', 'table1_paper_sign_phase_reserve_deg'):.1f} deg. The phase is the problem: lag "
+         "1/(1+0.7 s), 0.2 s delay and the vehicle's own lag leave about -4 deg at 0.35 Hz for T_P = 0.7244 s. "
+         "Table 1's C_a unit N/m must be N/rad (a11 would not have units 1/s), and eq. 6's a21 must read "
+         "(C_ar L_r - C_af L_f)/J_z, eq. 5's a22 multiplies the yaw rate. Risse's rule applied to this model "
+         f"(keep tau, T_I; choose T_P, V_M for 0.35 Hz and 35 deg) gives T_P = {g('driver-vehicle', 'designed_T_P_s'):.3f} s "
+         f"and V_M = {g('driver-vehicle', 'designed_V_M_deg_per_m'):.2f} deg/m; that driver is used in the "
+         "simulations (scaled to the tunnel with t* and x* kept, mass as L^3)."),
+        ("Output weights of eq. 24",
+         f"w_cS = {g('driver-vehicle', 'w_cS'):.3f}, w_cN = {g('driver-vehicle', 'w_cN'):.3f}: the two responses of "
+         "eq. 14 projected on the phase of G_acS at its peak and normalised to |w_cS| + |w_cN| = 1. The paper "
+         "refers to Pfeiffer (2016) for the exact rule, which is not available."),
+        ("Set-points (Fig. 11)",
+         "Version 1 (y2 held at 0) loses net power savings with the cross-wind angle, to "
+         f"{g('setpoints', 'net_savings_v1_beta_max_pct'):.1f} % at 10 deg, because it needs strongly asymmetric "
+         "(leeward) blowing; version 2 (y2 held at the natural-flow value k beta_w, "
+         f"k = {g('setpoints', 'k_ref_per_deg'):.4f}/deg) keeps {g('setpoints', 'net_savings_v2_beta_max_pct'):.1f} % "
+         "with nearly symmetric blowing, as the paper describes (it gives curves, no numbers)."),
+        ("Gust results",
+         f"Drag reduction {g('gust', 'drag_reduction_pct'):.1f} % and net power savings "
+         f"{g('gust', 'net_power_savings_pct'):.1f} % through the gust (time averages from the gust front, eq. 17 with "
+         f"the jet power of all three actuators, {g('gust', 'jet_power_pct'):.1f} %). Peaks reduced by "
+         f"{g('gust', 'peak_lateral_deviation_reduction_pct'):.0f} % (lateral deviation), "
+         f"{g('gust', 'peak_lateral_acceleration_reduction_pct'):.0f} % (lateral acceleration), "
+         f"{g('gust', 'peak_yaw_rate_reduction_pct'):.0f} % (yaw rate); the paper gives no numbers for these. "
+         f"The blowing of one actuator reaches zero (saturation) in {g('gust', 'saturated_fraction_pct'):.1f} % of the "
+         "samples; there is no anti-windup. "
+         "The model motion does not feed back into the rig's aerodynamics (the tunnel's support system does)."),
+    ]

@@ -1,0 +1,112 @@
+"""Surrogate rig of crosswind-bluff-body-hinf: published numbers, structure, determinism."""
+
+import numpy as np
+import control
+from numpy.testing import assert_allclose
+
+from gustcli.evaluate.power import net_power_savings
+from gustcli.ident.freqresp import freqresp_ss
+from gustcli.rigs import crosswind as rig
+from gustcli.uncertainty.multiplicative import multiplicative_output_uncertainty
+from gustcli.uncertainty.weights import fit_uncertainty_weight
+
+
+def test_steady_maps_published_values():
+    p = rig.RigParams()
+    c0 = rig.steady_coefficients(4e5, 0.0, np.zeros(3))
+    assert_allclose(c0, [0.43, 0.0, 0.0], atol=1e-12)  # sec. 3.1: c̄_D ≈ 0.43
+    assert_allclose(rig.base_pressure(c0[0], c0[0]), -0.12)  # sec. 3.1: c̄_p,b ≈ -0.12
+    u = np.full(3, rig.symmetric_velocity(0.02))
+    assert_allclose(rig.momentum_coefficient(u).sum(), 0.02, rtol=1e-12)  # eq. 3
+    cD = rig.steady_coefficients(4e5, 0.0, u)[0]
+    assert_allclose(1 - cD / 0.43, 0.15, rtol=1e-9)  # Fig. 6: 15 % at c_μ = 0.02
+    # net savings maximal at c_μ ≈ 0.02 (Fig. 6), and eq. 17 gives ≈ 8 % there (prediction)
+    cm = np.linspace(0.005, 0.04, 71)
+    uu = rig.symmetric_velocity(cm)[:, None] * np.ones(3)
+    sav = net_power_savings(rig.steady_coefficients(4e5, 0.0, uu)[:, 0], 0.43, uu, rig.slot_area_ratios())
+    assert abs(cm[np.argmax(sav)] - 0.02) <= 0.0005
+    assert_allclose(sav.max(), 0.08, atol=0.005)
+    # Fig. 7: leeward (left) blowing lowers c_N and raises c_S slightly; both near-linear
+    d = rig.steady_coefficients(4e5, 10.0, u + [0.0, 0.2, 0.0]) - rig.steady_coefficients(4e5, 10.0, u)
+    assert d[2] < 0 < d[1] < abs(d[2])
+    assert p.delay == 7 and p.dt == 1e-3
+
+
+def test_operating_points_and_prbs_determinism():
+    ops, nom = rig.operating_points()
+    assert len(ops) == 181  # sec. 4.2
+    assert (ops[nom].Re, ops[nom].beta, ops[nom].cmu) == (4e5, 0.0, 0.02)
+    r1 = rig.prbs_run(ops[nom], duration=0.5, seed=3)
+    r2 = rig.prbs_run(ops[nom], duration=0.5, seed=3)
+    assert_allclose(r1["y"], r2["y"], rtol=0, atol=0)
+    assert r1["u"].shape == (500, 3) and r1["y"].shape == (500, 3)
+
+
+def test_gust_profile_fig5():
+    p = rig.RigParams()
+    t = np.arange(-100, 3000) * 1e-3
+    beta, pt = rig.gust_profile(t, 4e5, 10.5)
+    ts = t / p.t_conv(4e5)
+    assert_allclose(beta.max(), 10.5, rtol=1e-3)  # peak ≈ 10-11°
+    assert np.all(beta[ts < 3.0] == 0) and beta[np.argmin(abs(ts - 4))] > 0  # β starts at t* ≈ 3
+    assert 2.5 < ts[np.argmax(pt)] < 3.5  # total pressure peaks around t* ≈ 3
+
+
+def test_linear_model_matches_rig_small_signal():
+    ops, nom = rig.operating_points()
+    op = ops[nom]
+    lin = rig.linear_flow_model(op)
+    assert lin.nstates == 4 and lin.ninputs == 3 and lin.noutputs == 3  # eqs. 22-23
+    u0 = np.full(3, rig.symmetric_velocity(op.cmu))
+    n = 400
+    du = 1e-4 * np.sin(np.arange(n)[:, None] * [0.05, 0.11, 0.2])
+    flow = rig.FlowRig(op.Re, np.zeros(n), np.zeros(n), u0)
+    y = flow.run(u0 + du) - flow.run(np.tile(u0, (n, 1)))
+    _, yl = control.forced_response(lin, U=du.T)
+    assert_allclose(y, yl.T, atol=1e-8)  # linearisation error O(|du|²) ≈ 1e-9
+    flow.reset()
+    ys = np.array([flow.step(u) for u in u0 + du]) - flow.run(np.tile(u0, (n, 1)))
+    assert_allclose(ys, y, atol=1e-14)  # stepping equals the vectorised run
+
+
+def test_w_o_bounds_l_o_of_rig_family():
+    # eq. 27: |w_o| ≥ l_o on a denser grid than the fit, and l_o < 1 (Fig. 8c), on a sub-family
+    ops, nom = rig.operating_points()
+    sub = [o for o in ops if o.beta in (0.0, 10.0) and o.cmu in (0.012, 0.02, 0.028) and o.repeat == 0]
+    i_nom = next(i for i, o in enumerate(sub) if o.index == nom)
+    dv_w = (0.184, 0.816)  # eq. 24 weights (order of the lateral stage's values)
+    Cy = rig.output_matrix(*dv_w)
+    f = np.geomspace(0.01, 499.0, 120)
+    fd = np.geomspace(0.01, 499.0, 401)
+    models = [rig.linear_flow_model(o) for o in sub]
+
+    def G(freq):
+        act = rig.actuator_freqresp(freq)
+        out = []
+        for m in models:
+            out.append(np.einsum("ij,fjk,fkl->fil", Cy, freqresp_ss(m.A, m.B, m.C, m.D, 1e-3, freq), act))
+        return np.stack(out)
+
+    l_o = multiplicative_output_uncertainty(G(f), i_nom)
+    assert l_o.max() < 1.0
+    num, den = fit_uncertainty_weight(f, l_o, order=1)
+    l_d = multiplicative_output_uncertainty(G(fd), i_nom)
+    w = np.abs(np.polyval(num, 2j * np.pi * fd) / np.polyval(den, 2j * np.pi * fd))
+    assert np.all(w >= l_d * (1 - 1e-3))  # interpolation slack of the fit's margin
+
+
+def test_prbs_is_maximum_length_sequence():
+    from gustcli.sim.signals import lfsr_sequence, prbs
+
+    for nb in range(5, 13):
+        x = 2.0 * lfsr_sequence(nb) - 1.0
+        N = x.size
+        assert N == 2**nb - 1
+        # m-sequence property: periodic autocorrelation N at lag 0 and -1 at every other lag
+        r = np.real(np.fft.ifft(np.abs(np.fft.fft(x)) ** 2))
+        assert_allclose(r[0], N, atol=1e-6)
+        assert_allclose(r[1:], -1.0, atol=1e-6)
+    u = prbs(1000, clock=4, seed=5, amplitude=0.2, offset=1.0)
+    assert set(np.round(np.unique(u), 12)) == {0.8, 1.2}
+    assert np.all(u.reshape(-1, 4) == u.reshape(-1, 4)[:, :1])  # held for `clock` samples
+    assert_allclose(u, prbs(1000, clock=4, seed=5, amplitude=0.2, offset=1.0), rtol=0, atol=0)
