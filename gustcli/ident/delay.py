@@ -64,6 +64,14 @@ def shift_inputs(u, delay):
     return ud
 
 
+def _rss(G, PY, YY, idx):
+    """Residual sum of squares per output of the least-squares fit on regressors ``idx``."""
+    Gs = G[np.ix_(idx, idx)]
+    Ps = PY[idx]
+    th = scipy.linalg.solve(Gs, Ps, assume_a="pos", check_finite=False)
+    return np.maximum(YY - np.sum(th * Ps, axis=0), 1e-12 * YY)
+
+
 def estimate_delays(u, y, max_delay=30, *, na=10, nb=10, alpha=1e-4, rel_min=0.05,
                     return_stat=False):
     """Estimate one input delay per input column.
@@ -84,7 +92,8 @@ def estimate_delays(u, y, max_delay=30, *, na=10, nb=10, alpha=1e-4, rel_min=0.0
         Minimum coefficient-block norm, relative to the largest block of that
         input, for a lag to count (guards against tiny biased coefficients).
     return_stat : bool
-        Also return the Wald statistics, shape (m, max_delay+nb+1).
+        Also return the likelihood-ratio statistics, shape (m, max_delay+nb+1)
+        (entry k-1: dropping lags 0..k-1; zero past the first significant k).
 
     Returns
     -------
@@ -140,23 +149,31 @@ def estimate_delays(u, y, max_delay=30, *, na=10, nb=10, alpha=1e-4, rel_min=0.0
     # tiny ridge: noise-free data make the high-order ARX regression singular; the
     # null space never touches input lags below the true delay, so zeros stay zeros
     G[np.diag_indices_from(G)] += 1e-10 * np.mean(np.diag(G))
-    cf = scipy.linalg.cho_factor(G, check_finite=False)
-    theta = scipy.linalg.cho_solve(cf, PY, check_finite=False)  # (nreg, p)
-    dof = max(N - nreg, 1)
-    sig2 = np.maximum(YY - np.sum(theta * PY, axis=0), 1e-12 * YY) / dof  # residual variance (p,)
-    cdiag = np.diag(scipy.linalg.cho_solve(cf, np.eye(nreg), check_finite=False))  # diag((Phi^T Phi)^-1)
-    thr = stats.chi2.isf(alpha / (L + 1), p)
+    # Joint likelihood-ratio test per input (like MATLAB delayest, which compares ARX
+    # losses over nk): drop input j's lags 0..k-1 and compare the residual with the full
+    # model, N·Σ_i log(RSS_i(k)/RSS_i(0)) ~ χ²(k·p).  Testing the lags jointly is robust
+    # to coloured inputs, where adjacent lags are nearly collinear and one-lag Wald tests
+    # see nothing.  nk is the largest k whose dropped lags are jointly insignificant.
+    rss_full = _rss(G, PY, YY, np.arange(nreg))
     delay = np.zeros(m, dtype=int)
     wald = np.zeros((m, L + 1))
     for j in range(m):
-        idx = na * p + np.arange(L + 1) * m + j
-        b = theta[idx]  # (L+1, p)
-        wald[j] = np.sum(b ** 2 / (cdiag[idx][:, None] * sig2[None]), axis=1)
-        norm = np.linalg.norm(b, axis=1)
-        ok = (wald[j] > thr) & (norm >= rel_min * norm.max())
-        ok[max_delay + 1:] = False
-        if not ok.any():
+        own = na * p + np.arange(L + 1) * m + j
+        nk = None
+        for k in range(1, max_delay + 2):
+            keep = np.setdiff1d(np.arange(nreg), own[:k])
+            lr = N * float(np.sum(np.log(np.maximum(_rss(G, PY, YY, keep), 1e-300) / rss_full)))
+            wald[j, k - 1] = lr
+            if lr > stats.chi2.isf(alpha, k * p):
+                nk = k - 1
+                break
+        if nk is None:
             raise IdentificationError(
                 f"no significant response from input {j} within max_delay={max_delay} samples")
-        delay[j] = int(np.argmax(ok))
+        if nk > 0:  # the first kept lag must itself carry the response (guards against tiny biased lags)
+            b = scipy.linalg.solve(G, PY, assume_a="pos", check_finite=False)[own]
+            norm = np.linalg.norm(b, axis=1)
+            while nk <= max_delay and norm[nk] < rel_min * norm.max():
+                nk += 1
+        delay[j] = nk
     return (delay, wald) if return_stat else delay

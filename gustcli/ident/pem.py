@@ -27,6 +27,8 @@ lightly damped poles close to the unit circle).
 
 from dataclasses import dataclass
 
+import warnings
+
 import numpy as np
 import scipy.linalg
 from scipy import optimize, signal
@@ -565,8 +567,10 @@ def pem_refine(mod, u, y, *, max_iter=20, ftol=1e-6, solver="normal"):
     cost0 = 0.5 * float(r0 @ r0)
     if solver not in ("normal", "scipy"):
         raise InputError(f"solver must be 'normal' or 'scipy'; got {solver!r}")
-    # trial steps may leave the unit circle and overflow; the optimiser rejects them (cost = inf)
-    with np.errstate(over="ignore", invalid="ignore"):
+    # trial steps may leave the unit circle and overflow (the optimiser rejects them: cost = inf);
+    # near-singular damped normal equations are expected on weakly excited directions
+    with np.errstate(over="ignore", invalid="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)
         th, cost, nit, nfev, msg = _optimise(solver, resid, jac_t, th0, max_iter, ftol)
     if not np.all(np.isfinite(th)):
         raise IdentificationError("prediction-error refinement diverged (non-finite parameters)")
