@@ -265,12 +265,14 @@ def metrics_group(ctx, name, out, as_json):
               help="Older build: a reports directory, a campaign report directory or a metrics.parquet/.csv file.")
 @click.option("--rtol", type=float, default=1e-9, show_default=True, help="Relative change counted as a change.")
 @click.option("--json", "as_json", is_flag=True, help="JSON records.")
+@click.option("--out", type=click.Path(file_okay=False), default=None,
+              help="Reports directory of the current build [default: reports, or the group's --out].")
 @click.pass_context
-def metrics_diff_cmd(ctx, name, against, rtol, as_json):
+def metrics_diff_cmd(ctx, name, against, rtol, as_json, out):
     """What changed between the current build and an older one (like `dvc metrics diff`)."""
     from .pipeline.publish import diff_against
 
-    out = Path(ctx.meta.get("metrics_out", "reports"))
+    out = Path(out or ctx.meta.get("metrics_out", "reports"))
     df = diff_against(out / name / "metrics.parquet", Path(against), name, rtol)
     if as_json:
         click.echo(df.to_json(orient="records", indent=1))

@@ -192,3 +192,26 @@ def test_corrupt_cache_entry_is_recomputed(project, tmp_path):
     res = run_campaign(camp, cache)
     assert res.ran and any("corrupt" in w for w in res.warnings)
     assert Cache(cache_dir).object_ok(victim.stem, "parquet")
+
+
+def test_metrics_and_metrics_diff(project, cli, tmp_path):
+    cache, out = tmp_path / "c", tmp_path / "reports"
+    assert cli(project, "report", "--campaign", "demo", "--out", str(out), cache=cache).returncode == 0
+    r = cli(project, "metrics", "--campaign", "demo", "--out", str(out), "--json")
+    rows = json.loads(r.stdout)
+    assert {x["metric"] for x in rows} == {"rms_raw", "rms_filtered", "rms_reduction_pct"}
+    r = cli(project, "metrics", "diff", "--campaign", "demo", "--against", str(out), "--out", str(out))
+    assert r.returncode == 0 and "no metric changed" in r.stdout
+    # a new build with a different parameter: the diff names the changed metrics
+    old = tmp_path / "old"
+    import shutil
+
+    shutil.copytree(out, old)
+    _edit(project / "pipelines" / "demo.toml", "cutoff_hz = 2.0", "cutoff_hz = 3.0")
+    assert cli(project, "report", "--campaign", "demo", "--out", str(out), cache=cache).returncode == 0
+    r = cli(project, "metrics", "diff", "--campaign", "demo", "--against", str(old), "--out", str(out), "--json")
+    changed = json.loads(r.stdout)
+    assert changed and all(c["changed"] for c in changed)
+    assert "rms_filtered" in {c["metric"] for c in changed}
+    build = json.loads((out / "demo" / "build.json").read_text())
+    assert build["changed"] and not build["first_build"]  # the index shows what differs from the last build
