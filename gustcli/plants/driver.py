@@ -179,7 +179,7 @@ def driver_vehicle_closed_loop(vp, d, paper_sign_a21=False, use_rad=True, feedfo
     # vehicle inputs [δ, Fy, Mz]; driver inputs [y_l, v_l, a_l, Fy, Mz]
     A1, B1, C1, D1 = (np.asarray(M) for M in (veh.A, veh.B, veh.C, veh.D))
     A2, B2, C2, D2 = (np.asarray(M) for M in (drv.A, drv.B, drv.C, drv.D))
-    n1, n2 = A1.shape[0], A2.shape[0]
+    n1 = A1.shape[0]
     # δ = C2 x2 + D2 [C1[:3] x1 + D1[:3] u_v ; d], and D1[:3, 0] (δ feedthrough to a_l)
     # D2 feeds y_l, v_l, a_l: D2 = 0 for the Padé-lagged driver (strictly proper lag*Padé)
     assert np.allclose(D2, 0.0)

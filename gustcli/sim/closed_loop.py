@@ -96,12 +96,12 @@ def closed_loop_lti(G, K):
     CL : control.StateSpace
         Inputs ``[r (p), d (p)]``, outputs ``[y (p), u (m)]``.
     """
-    p, m = G.noutputs, G.ninputs
+    p = G.noutputs
     Ag, Bg, Cg, Dg = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (G.A, G.B, G.C, G.D))
     Ak, Bk, Ck, Dk = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (K.A, K.B, K.C, K.D))
     if np.any(Dg):
         raise ValueError("closed_loop_lti needs a strictly proper plant (D = 0)")
-    ng, nk = Ag.shape[0], Ak.shape[0]
+    nk = Ak.shape[0]
     # y = Cg xg + d ; e = r - y ; u = Ck xk + Dk e
     A = np.block([[Ag - Bg @ Dk @ Cg, Bg @ Ck], [-Bk @ Cg, Ak]])
     B = np.block([[Bg @ Dk, -Bg @ Dk], [Bk, -Bk]])

@@ -420,7 +420,7 @@ def report(params, inputs, ctx):
     metrics = _published_column(inputs["metrics"].frame, ctx.published)
     val = {(c, k): v for c, k, v in zip(metrics["case"], metrics["metric"], metrics["value"])}
     headline = reporting.published_headline(ctx, metrics)
-    bd, lp, kc = inputs["bound"], inputs["loops"], inputs["controller"]
+    bd, lp = inputs["bound"], inputs["loops"]
     ts, sp = inputs["timeseries"].frame, inputs["setpoints"].frame
     f = np.asarray(bd["freq_hz"])
     nom = int(bd["nominal"])

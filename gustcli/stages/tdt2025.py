@@ -498,7 +498,7 @@ def report(params, inputs, ctx):
 
     # Boeing summary (Figs. 26/27) and the simulated 1A/1B 0.5 Hz values (Figs. 17/18)
     bsim = {(r["controller"], float(r["freq_hz"])): r["sg01"] for r in pub.get("boeing_sim", [])}
-    brows, cats, g_sg, g_las = [], [], {}, {}
+    brows, cats = [], []
     for v in ("1A", "1B", "2A", "2B"):
         for f in params.get("boeing_freqs_hz", [0.5, 1.0, 2.0, 3.0]):
             lab = case_label(v, f, "ekf")

@@ -14,10 +14,9 @@
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
 
 from gustcli.errors import SynthesisError
-from gustcli.synth.lqg_multiobjective import ContinuousController, riccati_residual
+from gustcli.synth.lqg_multiobjective import ContinuousController, solve_sylvester_checked, stabilising_care
 
 __all__ = [
     "SecondOrderForm",
@@ -214,18 +213,8 @@ def lqi_tracking(A, B, C_delta, K_x, K_w, A_w, Q, R, tol=1e-7):
     K_xbar = np.hstack([K_x, np.zeros((m, m))])  # eq. 132
     Atil = Abar - V @ K_xbar  # eq. 139
     Q = 0.5 * (Q + Q.T)
-    try:
-        S = sla.solve_continuous_are(Atil, Bbar, Q, R)  # eq. 137
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        raise SynthesisError(f"LQI Riccati (eq. 137) failed: {exc}") from exc
-    res_S = riccati_residual(Atil, Bbar, Q, R, S)
-    Rinv_Bt = np.linalg.solve(R, Bbar.T)
-    Acl = Atil - Bbar @ Rinv_Bt @ S
-    if np.max(np.linalg.eigvals(Acl).real) >= 0:
-        raise SynthesisError("eq. 137 solution is not stabilising")
-    rhs = S @ V @ K_w
-    T = sla.solve_sylvester(Acl.T, A_w, rhs)  # eq. 138
-    res_T = float(np.linalg.norm(Acl.T @ T + T @ A_w - rhs) / max(1.0, np.linalg.norm(rhs)))
+    S, Rinv_Bt, Acl, res_S = stabilising_care(Atil, Bbar, Q, R, "eq. 137")
+    T, res_T = solve_sylvester_checked(Acl.T, A_w, S @ V @ K_w)  # eq. 138
     if res_S > tol or res_T > tol:
         raise SynthesisError(f"eq. 137/138 residuals too large: {res_S:.2e}, {res_T:.2e}")
     return LqiGains(Rinv_Bt @ S, -Rinv_Bt @ T, K_xbar, K_w, S, T, {"riccati_137": res_S, "sylvester_138": res_T})

@@ -30,6 +30,8 @@ __all__ = [
     "DesignModel",
     "assemble_design_model",
     "riccati_residual",
+    "stabilising_care",
+    "solve_sylvester_checked",
     "MultiObjectiveGains",
     "multiobjective_gains",
     "ContinuousController",
@@ -146,6 +148,36 @@ def riccati_residual(A, B, Q, R, S):
     return float(np.linalg.norm(res) / max(1.0, np.linalg.norm(Q), np.linalg.norm(S)))
 
 
+def stabilising_care(A, B, Q, R, label):
+    """Stabilising solution of the continuous Riccati equation, with its residual checked.
+
+    Returns
+    -------
+    S : ndarray, shape (n, n)
+    Rinv_Bt : ndarray, shape (m, n)
+        ``R^-1 B'``.
+    Acl : ndarray, shape (n, n)
+        ``A - B R^-1 B' S`` (Hurwitz, else SynthesisError).
+    residual : float
+        :func:`riccati_residual`.
+    """
+    try:
+        S = sla.solve_continuous_are(A, B, Q, R)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise SynthesisError(f"Riccati equation ({label}) has no stabilising solution: {exc}") from exc
+    Rinv_Bt = np.linalg.solve(R, B.T)
+    Acl = A - B @ Rinv_Bt @ S
+    if np.max(np.linalg.eigvals(Acl).real) >= 0:
+        raise SynthesisError(f"{label} solution is not stabilising")
+    return S, Rinv_Bt, Acl, riccati_residual(A, B, Q, R, S)
+
+
+def solve_sylvester_checked(a, b, q):
+    """``X`` with ``a X + X b = q`` (scipy.linalg.solve_sylvester) and its relative residual."""
+    X = sla.solve_sylvester(a, b, q)
+    return X, float(np.linalg.norm(a @ X + X @ b - q) / max(1.0, np.linalg.norm(q)))
+
+
 @dataclass
 class MultiObjectiveGains:
     """Gains of eq. (66): ``u = -K_x x + K_w w``.
@@ -191,19 +223,10 @@ def multiobjective_gains(A, B, E, A_w, Q, R, M_x, M_w, Q_M, tol=1e-7):
     Q_M = np.atleast_2d(Q_M)
     Qbar = Q + M_x.T @ Q_M @ M_x  # eq. 71
     Qbar = 0.5 * (Qbar + Qbar.T)
-    try:
-        S = sla.solve_continuous_are(A, B, Qbar, R)  # eq. 69
-    except (np.linalg.LinAlgError, ValueError) as exc:
-        raise SynthesisError(f"multi-objective Riccati (eq. 69) has no stabilising solution: {exc}") from exc
-    res_S = riccati_residual(A, B, Qbar, R, S)
-    Rinv_Bt = np.linalg.solve(R, B.T)
-    Acl = A - B @ Rinv_Bt @ S
-    if np.max(np.linalg.eigvals(Acl).real) >= 0:
-        raise SynthesisError("eq. 69 solution is not stabilising")
+    S, Rinv_Bt, Acl, res_S = stabilising_care(A, B, Qbar, R, "eq. 69")
     Q_w = M_x.T @ Q_M @ M_w + S @ E  # eq. 72
-    # eq. 70: Acl' P + P A_w + Q_w = 0  (scipy: a X + X b = q)
-    P = sla.solve_sylvester(Acl.T, A_w, -Q_w)
-    res_P = float(np.linalg.norm(Acl.T @ P + P @ A_w + Q_w) / max(1.0, np.linalg.norm(Q_w)))
+    # eq. 70: Acl' P + P A_w + Q_w = 0
+    P, res_P = solve_sylvester_checked(Acl.T, A_w, -Q_w)
     if res_S > tol or res_P > tol:
         raise SynthesisError(f"eq. 69/70 residuals too large: {res_S:.2e}, {res_P:.2e}")
     K_x = Rinv_Bt @ S  # eq. 67

@@ -224,7 +224,6 @@ def fit_uncertainty_weight(freq_hz, l_o, order=1, *, floor=1e-6, margin=1e-4, re
     corners = np.linspace(lo_w, hi_w, 7 if order <= 2 else 4)
     zetas = np.log([0.2, 1.0]) if n2 else [None]
 
-    per = 2 * n2 + n1
     lb, ub = [], []
     for _ in range(2):  # corners within a decade of the grid, ζ in [1e-3, 10]
         for j in range(n2):

@@ -1,6 +1,5 @@
 """Every user-error path exits 2 with one line naming the file/place, and writes nothing."""
 
-from pathlib import Path
 
 import pytest
 

@@ -2,7 +2,6 @@
 
 import numpy as np
 import pandas as pd
-import pytest
 from scipy.signal import max_len_seq
 
 from gustcli.ident.freqresp import freqresp_modelset, freqresp_ss

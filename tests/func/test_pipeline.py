@@ -1,7 +1,6 @@
 """End-to-end behaviour of the cached DAG on the demo campaign (foundation issue)."""
 
 import json
-import os
 import signal
 import subprocess
 import sys

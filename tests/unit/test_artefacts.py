@@ -1,7 +1,5 @@
 """Artefact store: deterministic bytes, no pickles, schema checks, atomic writes."""
 
-import io
-import zipfile
 
 import numpy as np
 import pandas as pd

@@ -1,7 +1,5 @@
 """Campaign parsing, fan-out binding and keys."""
 
-import shutil
-from pathlib import Path
 
 import pytest
 
