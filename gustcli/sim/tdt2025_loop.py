@@ -10,7 +10,9 @@ ramp-in).  The rig clips the commands to +-10 deg (Sec. II.B).
 * :func:`discretize_controller`, :func:`discretize_lti` -- ZOH discretisation;
 * :func:`ramp_profile` -- the engagement ramp;
 * :func:`run_feedback` -- step loop for controllers fed by rig sensors
-  (LQG / Hamiltonian with the extended-state KF or the sniffer schemes);
+  (LQG / Hamiltonian with the extended-state KF or the sniffer schemes); on a
+  ``RigSimulator`` it inlines ``measure()``/``step()`` with the same arithmetic
+  (bit-identical, about 2x faster; ``benchmarks/bench_simulation.py``);
 * :func:`run_feedforward` -- the Boeing controllers, which do not read the
   wing sensors: the command is a linear filter of the vane estimate, computed
   in one pass, and the rig is simulated vectorised;
@@ -19,6 +21,7 @@ ramp-in).  The rig clips the commands to +-10 deg (Sec. II.B).
   checks across the flight-condition grid.
 """
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -148,7 +151,21 @@ def run_feedback(rig, ctrl, n_steps, ramp, ext=None, record=None):
     dict
         ``y`` (N, p) noisy rig outputs, ``u`` (N, m) ramped controller output,
         ``cmd`` (N, m) command sent to the rig (before clipping), ``rec`` (N, r).
+
+    Notes
+    -----
+    A :class:`gustcli.rigs.tdt2025.RigSimulator` (exact class) is stepped by
+    :func:`_run_feedback_rig`, which performs the same floating-point operations
+    as ``measure()``/``step()`` (bit-identical results) with the state-independent
+    terms precomputed; any other rig goes through :func:`_run_feedback_generic`.
     """
+    if _fast_rig(rig) and _rig_meas_index(rig, ctrl) is not None:
+        return _run_feedback_rig(rig, ctrl, n_steps, ramp, ext, record)
+    return _run_feedback_generic(rig, ctrl, n_steps, ramp, ext, record)
+
+
+def _run_feedback_generic(rig, ctrl, n_steps, ramp, ext=None, record=None):
+    """:func:`run_feedback` through the rig's ``measure()`` / ``step()`` (any RigSimulator-like)."""
     names = list(rig.output_names)
     midx = np.array([names.index(s) for s in ctrl.meas], dtype=int)
     ns = ctrl.B_s.shape[1]
@@ -181,6 +198,196 @@ def run_feedback(rig, ctrl, n_steps, ramp, ext=None, record=None):
             cmd = u
         CMD[k] = cmd
         rig.step(cmd)
+    return {"y": Y, "u": U, "cmd": CMD, "rec": REC}
+
+
+# ---------------------------------------------------------------------------------
+# RigSimulator fast path.  Bit-identical to stepping measure()/step(): every matrix-
+# vector product is the same BLAS gemv on the same operands (the state-independent
+# ones, gust and external-signal terms, are evaluated for all samples at once with
+# np.matmul on an (N, k, 1) stack, which issues one gemv per sample -- unlike a
+# 2-D matmul, which would use gemm and round differently), elementwise operations are
+# done in the same order, and the sines come from math.sin as in the rig.
+
+
+def _fast_rig(rig):
+    from ..rigs.tdt2025 import RigSimulator
+
+    return type(rig) is RigSimulator
+
+
+def _rig_meas_index(rig, ctrl):
+    """Indices of the controller's measurements among the rig's plant outputs (None: not all are)."""
+    names = list(rig.output_names)
+    p0 = len(rig._m.outputs)
+    idx = [names.index(s) for s in ctrl.meas]
+    return np.array(idx, dtype=int) if all(i < p0 for i in idx) else None
+
+
+def _gemv_rows(M, X):
+    """``np.array([M @ x for x in X])`` computed as a stack of gemv (same rounding)."""
+    return np.matmul(M, X[:, :, None])[:, :, 0]
+
+
+def _sin(x):
+    return np.fromiter(map(math.sin, x.tolist()), dtype=float, count=x.size)
+
+
+def _cos(x):
+    return np.fromiter(map(math.cos, x.tolist()), dtype=float, count=x.size)
+
+
+def _rig_drive(rig, n):
+    """State-independent terms of ``n`` samples of ``RigSimulator.measure()``/``step()`` from ``rig.k``.
+
+    Returns ``(DgG, BgG, vane, SE)``: ``Dg @ g(t_k)``, ``Bg @ g(t_k + dt/2)``, the vane angle
+    at t_k and the sensor noise ``sigma * e`` (None when the rig is noise-free); the noise
+    rows are drawn from the rig's own stream (which is advanced by ``n`` measurements).
+    """
+    m = rig._m
+    k = rig.k + np.arange(n)
+    t = k * rig.dt
+    t_mid = (k + 0.5) * rig.dt
+    f = rig.freq_hz
+    if f:
+        w = 2.0 * math.pi * f
+        a = rig.amp_deg
+        ph = rig.phase_rad
+
+        def gust(tt):
+            pm = w * (tt - rig.t_model) + ph
+            sm = a * _sin(pm)
+            return np.stack([sm, a * w * _cos(pm), -w * w * sm, a * _sin(w * (tt - rig.t_snf) + ph)], axis=1)
+
+        g_out, g_mid = gust(t), gust(t_mid)
+        vane = rig.amp_deg * _sin(2.0 * math.pi * rig.freq_hz * t + rig.phase_rad)
+    else:
+        g_out = g_mid = np.zeros((n, 4))
+        vane = np.zeros(n)
+    SE = None
+    if rig.noise:
+        E = np.empty((n, len(rig.output_names)))
+        for i in range(n):
+            E[i] = rig._noise()
+        SE = rig._sigma * E
+    return _gemv_rows(m.Dg, g_out), _gemv_rows(m.Bg, g_mid), vane, SE
+
+
+def _rig_outputs(CZ, DgG, vane, SE):
+    """``measure()`` rows from ``C @ z`` rows: ``r_[C z + Dg g, vane] (+ sigma e)``."""
+    Y = np.empty((CZ.shape[0], CZ.shape[1] + 1))
+    np.add(CZ, DgG, out=Y[:, :-1])
+    Y[:, -1] = vane
+    return Y if SE is None else Y + SE
+
+
+def _open_loop_rig(rig, n):
+    """``n`` samples of measure()/step(zeros) on a RigSimulator, bit-identical, vectorised where exact."""
+    m = rig._m
+    DgG, BgG, vane, SE = _rig_drive(rig, n)
+    u0 = np.clip(np.zeros(3), rig._lo, rig._hi)
+    bu0 = m.Bu @ u0
+    Ad = m.Ad
+    Z = np.empty((n + 1, Ad.shape[0]))
+    Z[0] = rig.z
+    tmp = np.empty(Ad.shape[0])
+    dot, add = np.dot, np.add
+    for k in range(n):
+        dot(Ad, Z[k], tmp)
+        add(tmp, bu0, tmp)
+        add(tmp, BgG[k], Z[k + 1])
+    rig.z = Z[n].copy()
+    rig.k += n
+    rig._u_last = u0
+    return _rig_outputs(_gemv_rows(m.C, Z[:n]), DgG, vane, SE)
+
+
+def _run_feedback_rig(rig, ctrl, n_steps, ramp, ext=None, record=None):
+    """:func:`run_feedback` on a RigSimulator: the same arithmetic, less interpreter work per sample."""
+    mr = rig._m
+    midx = _rig_meas_index(rig, ctrl)
+    ns = ctrl.B_s.shape[1]
+    if ext is None:
+        ext = np.zeros((n_steps, ns))
+    n = n_steps
+    m, q = ctrl.C.shape[0], midx.size
+    nc = ctrl.A.shape[0]
+    Bcat = np.hstack([ctrl.B_u, ctrl.B_y, ctrl.B_s])
+    Ac, Cc = ctrl.A, ctrl.C
+    DgG, BgG, vane, SE = _rig_drive(rig, n)
+    DsS = _gemv_rows(ctrl.D_s, np.ascontiguousarray(ext[:n], dtype=float))
+    DgGm = DgG[:, midx]
+    SEm = None if SE is None else SE[:, midx]
+    ramp = np.asarray(ramp, dtype=float)
+    C, Ad, Bu = mr.C, mr.Ad, mr.Bu
+    lo, hi = rig._lo, rig._hi
+    z = rig.z.copy()
+    z1 = np.empty_like(z)
+    z2 = np.empty_like(z)
+    CZ = np.empty((n, C.shape[0]))
+    XI = np.empty((n + 1, nc))
+    XI[0] = 0.0
+    TM = np.empty((n, m))
+    CMD = np.empty((n, m))
+    v = np.empty(m + q + ns)
+    vu, vy, vs = v[:m], v[m:m + q], v[m + q:]
+    ty = np.empty(q)
+    x1 = np.empty(nc)
+    x2 = np.empty(nc)
+    uc = np.empty(m)
+    filt = ctrl.filt
+    if filt is not None:
+        Pf, Gf, Cf, Df = filt
+        f = np.zeros(Pf.shape[0])
+        f1 = np.empty_like(f)
+        f2 = np.empty_like(f)
+        c2 = np.empty(m)
+    # np.dot(M, x, out) is the same BLAS gemv as ``M @ x`` with less call overhead
+    dot, add, multiply, maximum, minimum = np.dot, np.add, np.multiply, np.maximum, np.minimum
+    for k in range(n):
+        # rig.measure(): C z + Dg g(t_k) (+ sigma e); measured rows now, the full rows after the loop
+        cz = CZ[k]
+        dot(C, z, cz)
+        cz.take(midx, out=ty)
+        if SEm is None:
+            add(ty, DgGm[k], vy)
+        else:
+            add(ty, DgGm[k], ty)
+            add(ty, SEm[k], vy)
+        # controller: u = ramp (C xi + D_s s); xi+ = A xi + [B_u B_y B_s] [u; y_m; s]
+        xi = XI[k]
+        tm = TM[k]
+        dot(Cc, xi, tm)
+        add(tm, DsS[k], tm)
+        multiply(ramp[k], tm, vu)
+        if ns:
+            vs[...] = ext[k]
+        dot(Ac, xi, x1)
+        dot(Bcat, v, x2)
+        add(x1, x2, XI[k + 1])
+        cmd = CMD[k]
+        if filt is not None:
+            dot(Cf, f, c2)
+            dot(Df, vu, cmd)
+            add(c2, cmd, cmd)
+            dot(Pf, f, f1)
+            dot(Gf, vu, f2)
+            add(f1, f2, f)
+        else:
+            cmd[...] = vu
+        # rig.step(cmd): clip, z+ = Ad z + Bu u + Bg g(t_k + dt/2)
+        maximum(cmd, lo, out=uc)
+        minimum(uc, hi, out=uc)
+        dot(Ad, z, z1)
+        dot(Bu, uc, z2)
+        add(z1, z2, z1)
+        add(z1, BgG[k], z)
+    U = ramp[:n, None] * TM
+    rig.z = z
+    rig.k += n
+    rig._u_last = uc.copy()
+    Y = _rig_outputs(CZ, DgG, vane, SE)
+    REC = None if record is None else _gemv_rows(record, XI[:n])
     return {"y": Y, "u": U, "cmd": CMD, "rec": REC}
 
 
@@ -272,6 +479,8 @@ def _open_loop_record(rig, n_steps, vectorised):
     if vectorised:
         run = rig.simulate(np.zeros((n_steps, 3)))
         return np.column_stack([run.signals[nm] for nm in rig.output_names])
+    if _fast_rig(rig):
+        return _open_loop_rig(rig, n_steps)
     Y = np.empty((n_steps, len(rig.output_names)))
     zero = np.zeros(3)
     for k in range(n_steps):

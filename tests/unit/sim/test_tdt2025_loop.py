@@ -1,0 +1,70 @@
+"""The RigSimulator fast path of gustcli.sim.tdt2025_loop is bit-identical to stepping measure()/step()."""
+
+import numpy as np
+import pytest
+
+from gustcli.rigs import tdt2025 as rig_mod
+from gustcli.sim import tdt2025_loop as loop
+
+
+def _controller(rng, n_c=7, ns=2, meas=("A111z", "SG01", "SG03"), filt=True):
+    m, p = 3, len(meas)
+    A = 0.9 * np.eye(n_c) + 0.01 * rng.standard_normal((n_c, n_c))
+    f = None
+    if filt:
+        f = (0.8 * np.eye(2) + 0.05 * rng.standard_normal((2, 2)), rng.standard_normal((2, m)),
+             rng.standard_normal((m, 2)), rng.standard_normal((m, m)))
+    return loop.DiscreteController(A, 0.01 * rng.standard_normal((n_c, m)), 0.01 * rng.standard_normal((n_c, p)),
+                                   rng.standard_normal((n_c, ns)), 3.0 * rng.standard_normal((m, n_c)),
+                                   rng.standard_normal((m, ns)), 1e-3, list(meas), f)
+
+
+def _bits(a):
+    return np.ascontiguousarray(a, dtype=float).view(np.int64)
+
+
+@pytest.mark.parametrize("freq_hz,noise,filt,ns", [(1.0, True, True, 2), (0.0, True, False, 0), (2.0, False, True, 0)])
+def test_fast_path_bit_identical(freq_hz, noise, filt, ns):
+    rng = np.random.default_rng(3)
+    ctrl = _controller(rng, ns=ns, filt=filt)
+    n = 1500
+    ramp = loop.ramp_profile(1e-3 * np.arange(n), 0.2, 0.3)
+    ext = 5.0 * rng.standard_normal((n, ns))
+    record = rng.standard_normal((2, ctrl.A.shape[0]))
+    outs, states = [], []
+    for fn in (loop._run_feedback_generic, loop.run_feedback):
+        r = rig_mod.RigSimulator(freq_hz=freq_hz, seed=11, phase_rad=0.4, noise=noise)
+        for _ in range(37):          # start mid-stream: k > 0 and a partly used noise block
+            r.measure()
+            r.step(np.ones(3))
+        outs.append(fn(r, ctrl, n, ramp, ext, record=record))
+        states.append((r.z.copy(), r.k, r._u_last.copy(), r.measure()))
+    a, b = outs
+    assert np.abs(a["cmd"]).max() > 10.0            # the clipping is exercised
+    for key in ("y", "u", "cmd", "rec"):
+        assert np.array_equal(_bits(a[key]), _bits(b[key])), key
+    (za, ka, ua, ya), (zb, kb, ub, yb) = states
+    assert ka == kb and np.array_equal(_bits(za), _bits(zb)) and np.array_equal(ua, ub) and np.array_equal(ya, yb)
+
+
+def test_open_loop_record_bit_identical():
+    r = rig_mod.RigSimulator(freq_hz=1.5, seed=4, phase_rad=1.0)
+    fast = loop._open_loop_record(r, 5000, vectorised=False)
+    ref = np.empty_like(fast)
+    r.reset()
+    for k in range(ref.shape[0]):
+        ref[k] = r.measure()
+        r.step(np.zeros(3))
+    assert np.array_equal(_bits(fast), _bits(ref))
+
+
+def test_other_rigs_use_the_generic_loop():
+    class Rig(rig_mod.RigSimulator):
+        pass
+
+    rng = np.random.default_rng(5)
+    ctrl = _controller(rng, ns=0)
+    r = Rig(freq_hz=1.0, seed=2)
+    assert not loop._fast_rig(r)
+    out = loop.run_feedback(r, ctrl, 200, np.ones(200))
+    assert out["y"].shape == (200, len(r.output_names))
