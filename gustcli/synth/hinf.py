@@ -332,7 +332,8 @@ def hinfsyn_discrete(P, nmeas, ncon, gamma_max=1e3, rtol=1e-3, max_iter=60, chec
 
     K_hi, rc_hi = ok(gamma_max)
     if K_hi is None:
-        raise SynthesisError(f"discrete H∞ problem infeasible at gamma={gamma_max:g} ({rc_hi})")
+        reason = " ".join(str(rc_hi).split()).rstrip(";")  # SLICOT messages carry newlines
+        raise SynthesisError(f"discrete H∞ problem infeasible at gamma={gamma_max:g} ({reason})")
     hi, lo = gamma_max, 0.0
     # coarse geometric descent, then bisection
     it = 0
@@ -464,6 +465,26 @@ class HinfResult:
     info: dict = field(default_factory=dict)
 
 
+def _relaxation_hint(G, WS, WU, WT, p, m, gamma_max, factor=10.0):
+    """Which weight to relax: retry with each of W_S, W_U, W_T scaled by 1/``factor``.
+
+    Returns a sentence naming the weights whose relaxation makes the problem
+    feasible and the γ each then reaches (infeasibility diagnosis, issue 8).
+    """
+    found = []
+    for name in ("W_S", "W_U", "W_T"):
+        ws, wu, wt = (w * (1.0 / factor) if n == name else w
+                      for n, w in zip(("W_S", "W_U", "W_T"), (WS, WU, WT)))
+        try:
+            _, g, _ = hinfsyn_discrete(mixsyn_plant(G, ws, wu, wt), p, m, gamma_max=gamma_max, rtol=1e-2)
+        except SynthesisError:
+            continue
+        found.append(f"{name}/{factor:g} reaches gamma={g:.3g}")
+    if not found:
+        return f"relaxing any single weight by {factor:g}x is not enough (check stabilisability and the delays)"
+    return "relax " + " or ".join(found)
+
+
 def mixsyn_discrete(G, ws, wu, wt, *, method="tustin", gamma_max=1e3, rtol=1e-3):
     """Mixed-sensitivity H∞ controller in discrete time (eq. 35) with proof.
 
@@ -493,7 +514,10 @@ def mixsyn_discrete(G, ws, wu, wt, *, method="tustin", gamma_max=1e3, rtol=1e-3)
 
     WS, WU, WT = diag_weight(d(ws), p), diag_weight(d(wu), m), diag_weight(d(wt), p)
     P = mixsyn_plant(G, WS, WU, WT)
-    K, gamma, info = hinfsyn_discrete(P, p, m, gamma_max=gamma_max, rtol=rtol)
+    try:
+        K, gamma, info = hinfsyn_discrete(P, p, m, gamma_max=gamma_max, rtol=rtol)
+    except SynthesisError as exc:
+        raise SynthesisError(f"{exc}; {_relaxation_hint(G, WS, WU, WT, p, m, gamma_max)}") from None
     CL = lft_lower(P, K, p, m)
     rho = closed_loop_spectral_radius(CL)
     nrm, fpk, gnorm = hinf_norm_discrete(CL)

@@ -103,3 +103,24 @@ def test_closed_loop_simulators_agree_and_track():
     assert_allclose(step["u"], lin["u"], atol=1e-10)
     # near-integral action of W_S (A_S = 1e-4): steady tracking error below 1e-2 after 1.4 s
     assert np.all(np.abs(lin["e"][-100:]) < 1e-2)
+
+
+def test_infeasible_problem_names_the_weight_to_relax():
+    """A constant W_S = 30 cannot be met: G is strictly proper, so S -> 1 towards Nyquist and
+    ||W_S S||inf >= ~30 > gamma_max = 10 for every controller.  Dividing W_S by 10 makes it feasible
+    (gamma ~ 3); relaxing W_T or W_U leaves |W_S S| ~ 30 near Nyquist, so only W_S may be named."""
+    import control
+    import pytest
+
+    from gustcli.errors import SynthesisError
+    from gustcli.synth.hinf import mixsyn_discrete
+
+    G = control.ss([[0.9]], [[1.0]], [[0.1]], [[0.0]], 0.01)
+    w = control.tf([30.0], [1.0], 0.01)
+    with pytest.raises(SynthesisError) as info:
+        mixsyn_discrete(G, w, control.tf([0.01], [1.0], 0.01), w, gamma_max=10.0)
+    msg = str(info.value)
+    assert "infeasible at gamma=10" in msg and "W_S/10 reaches gamma=" in msg
+    assert "W_T/10" not in msg and "W_U/10" not in msg and "\n" not in msg
+    gamma = float(msg.split("W_S/10 reaches gamma=")[1].split()[0])
+    assert 2.9 < gamma < 3.5
