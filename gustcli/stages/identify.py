@@ -171,7 +171,6 @@ def _sindy_arrays(res, library):
 
 
 def _sindy_features(frame, target, where):
-    import numpy as np
 
     if target not in frame.columns:
         raise InputError(f"no target column {target!r}; expected one of {', '.join(map(str, frame.columns))}",
@@ -185,16 +184,27 @@ def _sindy_features(frame, target, where):
     return frame["t"].to_numpy(dtype=float), feats, frame[target].to_numpy(dtype=float)
 
 
+def _fit_frame(frame, target, library, threshold, where):
+    """SINDy fit of ``target`` (or its derivative, saccon eq. 5) on a table; runs are separate segments."""
+    from ..ident.sindy import fit_sindy
+
+    t, feats, y = _sindy_features(frame, target, where)
+    name = target[2:] if target[:2] in ("u_", "y_") else target
+    seg = frame["run"].astype(str).to_numpy() if "run" in frame.columns else None
+    try:
+        return fit_sindy(t, feats, y, library, threshold=threshold, target_name=name, segment=seg)
+    except InputError as exc:
+        raise InputError(str(exc), path=where) from None
+
+
 def sindy(params, inputs, ctx):
     """Pipeline stage ``ident.sindy``: input ``data`` (time-series table) → output ``sindy`` (terms, coef)."""
     from ..artefacts import Arrays, read_artefact
-    from ..ident.sindy import fit_sindy
     from .base import DataFile
 
     value = inputs["data"]
     frame = read_artefact(value.path).frame if isinstance(value, DataFile) else value.frame
-    t, feats, target = _sindy_features(frame, params["target"], "<input data>")
-    res = fit_sindy(t, feats, target, list(params["library"]), threshold=params.get("threshold"))
+    res = _fit_frame(frame, params["target"], list(params["library"]), params.get("threshold"), "<input data>")
     return {"sindy": Arrays(_sindy_arrays(res, params["library"]), kind="sindy")}
 
 
@@ -203,7 +213,6 @@ def identify_sindy_file(path, out, *, library, target, threshold=None):
     import pandas as pd
 
     from ..artefacts import Arrays, write_artefact
-    from ..ident.sindy import fit_sindy
 
     path = Path(path)
     if not path.is_file():
@@ -214,8 +223,7 @@ def identify_sindy_file(path, out, *, library, target, threshold=None):
         raise InputError(f"cannot read ({exc})", path=path) from exc
     if "t" not in frame.columns:
         raise InputError("no column 't'; expected a time column in seconds", path=path, where="header")
-    t, feats, y = _sindy_features(frame, target, path)
-    res = fit_sindy(t, feats, y, library, threshold=threshold)
+    res = _fit_frame(frame, target, library, threshold, path)
     write_artefact(Arrays(_sindy_arrays(res, library), kind="sindy"), out)
     lines = [f"{'term':<20} {'coefficient':>14}"]
     lines += [f"{term:<20} {c:>14.6g}" for term, c in zip(res.terms, res.coef)]

@@ -80,3 +80,33 @@ def test_identify_refuses_short_run(project, cli, tmp_path):
     r = cli(project, "identify", str(csv), "--order", "4", "-o", str(tmp_path / "o.npz"))
     assert r.returncode == 2 and str(csv) in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "o.npz").exists()
+
+
+def test_identify_sindy_recovers_eq9(project, cli, tmp_path):
+    """Data generated with the saccon paper's eq. 9 (alpha = 10 deg):
+    dC_l/dt = -0.9114 C_l - 0.0208 phidot - 0.0028 phiddot (phi in rad); the CLI must find
+    these three terms and put zeros on the others of the library."""
+    from scipy.integrate import solve_ivp
+
+    rows = []
+    for k, f in enumerate((0.5, 1.0, 1.5, 2.0)):
+        t = np.arange(0, 4.0, 1e-3)
+        w, a = 2 * np.pi * f, np.deg2rad(20.0)
+
+        def rhs(tt, c):
+            return [-0.9114 * c[0] - 0.0208 * a * w * np.cos(w * tt) + 0.0028 * a * w**2 * np.sin(w * tt)]
+
+        sol = solve_ivp(rhs, (0, t[-1]), [0.0], t_eval=t, rtol=1e-10, atol=1e-12)
+        rows.append(pd.DataFrame({"t": t + 4.0 * k, "run": f"f{f}", "phi": a * np.sin(w * t),
+                                  "phidot": a * w * np.cos(w * t), "phiddot": -a * w**2 * np.sin(w * t),
+                                  "Cl": sol.y[0]}))
+    csv = tmp_path / "roll.csv"
+    pd.concat(rows).to_csv(csv, index=False)
+    r = cli(project, "identify", "--sindy", str(csv), "--library", "Cl,phi,phidot,phiddot,phi*phidot",
+            "--target", "Cl", "-o", str(tmp_path / "s.npz"))
+    assert r.returncode == 0, r.stderr
+    with np.load(tmp_path / "s.npz", allow_pickle=False) as z:
+        coef = dict(zip(z["terms"], z["coef"]))
+    np.testing.assert_allclose([coef["Cl"], coef["phidot"], coef["phiddot"]], [-0.9114, -0.0208, -0.0028],
+                               rtol=0.03)
+    assert coef["phi"] == 0.0 and coef["phi*phidot"] == 0.0
