@@ -59,6 +59,91 @@ def test_reduced_campaign_report_and_metrics(reduced_run):
     assert np.isfinite(metrics["value"]).all()
 
 
+def _rows(html):
+    """Body rows of every table on the page as lists of cell texts (tags stripped, entities decoded)."""
+    import html as h
+    import re
+
+    return [[h.unescape(re.sub(r"<[^>]+>", "", c)).strip() for c in re.findall(r"<td[^>]*>(.*?)</td>", tr, re.S)]
+            for tr in re.findall(r"<tr>(.*?)</tr>", html, re.S)]
+
+
+def _row(rows, label):
+    hit = [r for r in rows if r and r[0] == label]
+    assert len(hit) == 1, (label, hit)
+    return hit[0]
+
+
+def test_reduced_campaign_report_tables_and_figures(reduced_run):
+    """Issue 6 polish: paper-like Tables 1-3 (no raw metric dump), every figure names its paper counterpart."""
+    import re
+
+    camp, cache, res = reduced_run
+    man = res.manifests["report"]
+    metrics = _load(cache, man, "metrics").frame
+    val = {(c, k): v for c, k, v in zip(metrics["case"], metrics["metric"], metrics["value"])}
+    html = _load(cache, man, "html").data.decode()
+    # exactly three tables; the metric dump and raw metric keys are gone, the full metrics are linked
+    assert re.findall(r'<span class="label">Table (\d+)\.</span>', html) == ["1", "2", "3"]
+    assert "All metrics" not in html
+    for key in ("table1_crossover_hz", "designed_T_P_s", "designed_V_M_deg_per_m", "peak_yaw_rate_reduction_pct"):
+        assert key not in html
+    assert 'href="metrics.csv"' in html and 'href="metrics.parquet"' in html
+    assert "metrics.csv and metrics.parquet" in html
+    rows = _rows(html)
+    fmt = lambda v, spec: format(v, spec).replace("-", "\u2212")
+    dv = "driver-vehicle"
+    # Table 1: one row per driver variant; published range beside the reproduced crossover and phase reserve
+    for label, f_key, p_key in (
+            ("Table 1 values literally", "table1_crossover_hz", "table1_phase_reserve_deg"),
+            ("V_M read as rad/m", "table1_VM_as_rad_crossover_hz", "table1_VM_as_rad_phase_reserve_deg"),
+            ("paper's sign of a21 in eq. 6", "table1_paper_sign_crossover_hz", "table1_paper_sign_phase_reserve_deg"),
+            ("re-derived driver (Risse's rule)", "crossover_hz", "phase_reserve_deg")):
+        r = _row(rows, label)
+        assert r[1:5] == ["0.3–0.5", fmt(val[(dv, f_key)], ".3f"), "30–40", fmt(val[(dv, p_key)], ".1f")], r
+    assert _row(rows, "re-derived driver (Risse's rule)")[5:] == [
+        fmt(val[(dv, "designed_T_P_s")], ".4g"), fmt(val[(dv, "designed_V_M_deg_per_m")], ".4g")]
+    assert _row(rows, "Table 1 values literally")[5:] == ["0.7244", "0.4017"]
+    assert _row(rows, "V_M read as rad/m")[6] == fmt(np.degrees(0.4017), ".4g")
+    for head in ("crossover frequency [Hz]", "phase reserve [deg]", "T_P [s]", "V_M [deg/m]"):
+        assert head in html
+    # Table 2: published beside reproduced, a dash and a sentence where the paper gives no number
+    for label, case, metric, published in (
+            ("bandwidth of S for y1 (drag)", "nominal", "bandwidth_y1_hz", "5.6"),
+            ("bandwidth of S for y2 (side force/yaw moment)", "nominal", "bandwidth_y2_hz", "6.4"),
+            ("waterbed band |S| > 1, lower edge", "nominal", "waterbed_lo_hz", "8"),
+            ("waterbed band |S| > 1, upper edge", "nominal", "waterbed_hi_hz", "50"),
+            ("H-infinity optimum gamma of eq. 35", "nominal", "hinf_gamma", "—"),
+            ("proved discrete closed-loop norm of eq. 35", "nominal", "hinf_closed_loop_norm", "—"),
+            ("||W_T T||_inf (robust stability needs < 1)", "nominal", "robust_stability_max_wt_t", "—"),
+            ("models with a stable closed loop", "model set", "n_models_stable", "181")):
+        r = _row(rows, label)
+        assert r[1:3] == [published, fmt(val[(case, metric)], ".4g")], r
+        if published == "—":
+            assert "no number" in r[4]
+    # Table 3: gust results natural vs controlled, published 15 % / 8 % beside the reproduced values
+    assert _row(rows, "drag reduction (time average from the gust front)")[4:6] == [
+        "15", fmt(val[("gust", "drag_reduction_pct")], ".4g")]
+    assert _row(rows, "net power savings dP/P0 (eq. 17)")[4:6] == [
+        "8", fmt(val[("gust", "net_power_savings_pct")], ".4g")]
+    for label, key in (("peak lateral deviation |y_l|", "lateral_deviation"),
+                       ("peak lateral acceleration |a_l|", "lateral_acceleration"), ("peak yaw rate", "yaw_rate")):
+        r = _row(rows, label)
+        assert r[1:3] == [fmt(val[("gust", f"peak_{key}_natural")], ".4g"),
+                          fmt(val[("gust", f"peak_{key}_controlled")], ".4g")]
+        assert r[4:6] == ["—", fmt(val[("gust", f"peak_{key}_reduction_pct")], ".4g")]
+        assert "no number" in r[6]
+    assert _row(rows, "control effort, RMS of u* - u*_op")[2] == fmt(val[("gust", "control_effort_rms")], ".4g")
+    # every figure caption names its paper counterpart, in order
+    refs = re.findall(r'<figcaption>.*?\(cf\. paper ([^)]*)\)</span></figcaption>', html, re.S)
+    assert refs == ["Fig. 5", "Fig. 6", "Fig. 8a", "Fig. 8b", "Fig. 8c", "Fig. 10a", "Fig. 10b", "Fig. 10c",
+                    "Fig. 11", "Fig. 12a,c,e,g", "Fig. 12b,d,f", "Fig. 12i", "Fig. 12b,d,f"]
+    # axes carry units (SVG text is kept as text)
+    for label in ("Frequency [Hz]", "Cross-wind angle beta_w [deg]", "t* = t u_inf / L [1]", "y_l [m]",
+                  "a_l [m/s^2]", "yaw rate [rad/s]", "peak reduction [%]", "sigma_max(G_p) [dB]"):
+        assert label in html, label
+
+
 def test_reduced_campaign_rerun_is_noop(reduced_run):
     camp, cache, res = reduced_run
     again = run_campaign(camp, cache)
