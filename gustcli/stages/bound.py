@@ -9,7 +9,7 @@ from ..errors import InputError
 __all__ = ["bound_arrays", "bound", "bound_file", "bound_lines"]
 
 
-def bound_arrays(models, *, order=1, f_min=0.01, points=None, points_per_decade=100):
+def bound_arrays(models, *, order=1, f_min=0.01, points=None, points_per_decade=100, f_max=None):
     """Compute the bound members from a model-set artefact.
 
     Parameters
@@ -23,6 +23,9 @@ def bound_arrays(models, *, order=1, f_min=0.01, points=None, points_per_decade=
     points : int, optional
         Log-spaced points to Nyquist (default ``points_per_decade`` per decade),
         refined around lightly damped poles of the set.
+    f_max : float, optional
+        Highest frequency [Hz] of the grid (default Nyquist); l_o and the w_o fit
+        cover ``f_min ... f_max`` only.
 
     Returns
     -------
@@ -46,6 +49,10 @@ def bound_arrays(models, *, order=1, f_min=0.01, points=None, points_per_decade=
         raise InputError(f"the model set has {N} model; a bound needs at least 2 (one run per operating point)")
     dt = float(a["dt"])
     freq = frequency_grid(dt, f_min, points, points_per_decade=points_per_decade, A=a["A"])
+    if f_max is not None:
+        if not (float(f_max) > f_min):
+            raise InputError(f"f_max={f_max!r}; expected f_max > f_min = {f_min:g} Hz")
+        freq = freq[freq <= float(f_max)]
     G = freqresp_modelset(a["A"], a["B"], a["C"], a["D"], dt, freq, a["delay"])
     smax, smin = sigma_envelopes(G)
     nominal = int(a["nominal"])
@@ -96,7 +103,8 @@ def bound(params, inputs, ctx):
     from ..artefacts import Arrays
 
     arrays, info = bound_arrays(inputs["models"], order=int(params.get("order", 1)),
-                                f_min=float(params.get("f_min_hz", 0.01)), points=params.get("points"))
+                                f_min=float(params.get("f_min_hz", 0.01)), points=params.get("points"),
+                                f_max=params.get("f_max_hz"))
     return {"bound": Arrays(arrays, kind="bound", meta={"max_ratio": float(info.get("max_ratio", 0.0)),
                                                          "bands_above_one": info["bands_above_one"]})}
 
@@ -108,6 +116,11 @@ def bound_file(path, out, *, order=1, f_min=0.01, points=None):
     models = read_artefact(path)
     if not hasattr(models, "arrays") or models.kind != "modelset":
         raise InputError("expected a model-set NPZ written by 'gustcli identify'", path=path)
-    arrays, info = bound_arrays(models, order=order, f_min=f_min, points=points)
+    try:
+        arrays, info = bound_arrays(models, order=order, f_min=f_min, points=points)
+    except InputError as exc:
+        if exc.path is not None:
+            raise
+        raise InputError(str(exc), path=path) from None  # name the file the bad model set came from
     write_artefact(Arrays(arrays, kind="bound"), out)
     return bound_lines(arrays, info)

@@ -94,11 +94,16 @@ STAGES = {
     "tdt2025.robustness": StageSpec(_TDT_M, "robustness", ("robustness",), _TDT_RIG + _TDT_SYN + ("sim/tdt2025_loop.py",),
                                     "Closed-loop spectral radius of every controller with the full-order rig on "
                                     "every flight condition of Table 2."),
+    "tdt2025.bound": StageSpec(_TDT_M, "bound", ("bound", "models"),
+                               _TDT_RIG + ("uncertainty", "ident/freqresp.py", "stages/bound.py",
+                                           "synth/lqg_multiobjective.py", "synth/model_reduction.py"),
+                               "Multiplicative output uncertainty l_o and weight w_o (crosswind eqs. 25-27) of the "
+                               "Table 2 flight-condition grid and of the reduced design model vs the full-order rig."),
     "tdt2025.evaluate": StageSpec(_TDT_M, "evaluate", ("metrics",), ("stages/tdt2025.py",),
                                   "Gather the run metrics; attach the Table 6 and Figs. 17-18 published values.",
                                   context=("published",)),
     "tdt2025.report": StageSpec(_TDT_M, "report", ("html", "metrics", "headline"),
-                                ("stages/tdt2025.py", "stages/reporting.py", "report"),
+                                ("stages/tdt2025.py", "stages/reporting.py", "report", "uncertainty/weights.py"),
                                 "Report: Table 6 published vs reproduced, Boeing summary, time histories, "
                                 "robustness, sniffer/actuator/modal checks.", context=("campaign", "published", "doc")),
     # --- campaign crosswind (crosswind-bluff-body-hinf) --------------------------------------------

@@ -3,8 +3,9 @@
 acquire (open-loop gust runs) -> sniffer (eq. 6 t_d, K per frequency; Tables 4/5) ;
 actuators (eq. 2 grey-box fit; Table 3) ; modes (Table 2) ;
 synthesize (Boeing 1A/1B/2A/2B, NASA LQG, Hamiltonian) -> simulate (closed loop on the
-full-order rig) -> robustness (closed-loop eigenvalues on every flight condition) ->
-evaluate -> report.
+full-order rig) -> robustness (closed-loop eigenvalues on every flight condition) ;
+bound (multiplicative output uncertainty l_o of the flight-condition grid and of the
+design-model reduction, fitted w_o) -> evaluate -> report.
 
 Thin adapters: artefacts in, :mod:`gustcli.synth` / :mod:`gustcli.sim` /
 :mod:`gustcli.estim` / :mod:`gustcli.rigs.tdt2025` in the middle, artefacts out.
@@ -21,6 +22,7 @@ __all__ = [
     "synthesize",
     "simulate",
     "robustness",
+    "bound",
     "evaluate",
     "report",
 ]
@@ -401,6 +403,107 @@ def robustness(params, inputs, ctx):
     return {"robustness": Table(pd.DataFrame(rows))}
 
 
+def _reduced_design_plant(freq_hz, n_keep_modes, outputs, dt):
+    """Discrete plant (aileron commands -> ``outputs``) of the NASA design model (synthesize stage).
+
+    :func:`gustcli.synth.lqg_multiobjective.nasa_design_model` at Mach 0.55, 110 psf, reduced at
+    ``freq_hz`` (lag states and modes above ``n_keep_modes`` in sinusoidal steady state, eqs. 36-50),
+    with the actuators of eq. 2 and no actuator delays, exactly as the LQG and Hamiltonian designs see
+    it.  The design model's Butterworth command filter belongs to the controller and is removed: its
+    input matrix enters only through ``C_f``, so ``B = A[:, fl] C_f^+`` and ``D = C[:, fl] C_f^+``
+    are exact.  ZOH-discretised at ``dt``.
+    """
+    import control
+    import numpy as np
+
+    from ..rigs import tdt2025 as rig
+    from ..synth.lqg_multiobjective import LQG_DEFAULTS, butterworth_ss, nasa_design_model
+
+    fc, order = float(LQG_DEFAULTS["fc_hz"]), int(LQG_DEFAULTS["filter_order"])
+    d = nasa_design_model(rig.ase_model(rig.NOMINAL), rig.actuator_model(), 2 * np.pi * float(freq_hz),
+                          int(n_keep_modes), list(rig.SURFACES), fc, order)
+    ba, fl = np.r_[d.idx["b"], d.idx["act"]], d.idx["fl"]
+    Cf_pinv = np.linalg.pinv(butterworth_ss(order, fc, len(rig.SURFACES))[2])
+    rows = [d.outputs.index(o) for o in outputs]
+    sys = control.ss(d.A[np.ix_(ba, ba)], d.A[np.ix_(ba, fl)] @ Cf_pinv, d.C[np.ix_(rows, ba)],
+                     d.C[np.ix_(rows, fl)] @ Cf_pinv)
+    sd = control.c2d(sys, dt, "zoh")
+    return tuple(np.asarray(M, float) for M in (sd.A, sd.B, sd.C, sd.D))
+
+
+def bound(params, inputs, ctx):
+    """Multiplicative output uncertainty l_o and weight w_o (crosswind eqs. 25-27) for this campaign.
+
+    Model set: the exact 1 kHz discretisation (``rig.discrete_plant``: full order, lag states, high
+    modes, fractional actuator delays as input-buffer states, so ``delay = 0`` samples) of every
+    Table 2 flight condition, from the three aileron commands to ``outputs`` (default SG01 and the tip
+    laser, the outputs Table 6 scores); nominal = the design point M0.55_q110.  l_o and w_o come from
+    the generic :func:`gustcli.stages.bound.bound_arrays`.  Second curve: the gap between the reduced
+    design model of the synthesize stage and the full-order rig at the design point (2-model set
+    [reduced, full], nominal = reduced).  The grid stops at ``f_max_hz`` (default 60 Hz, above the
+    47.55 Hz mode 12): towards Nyquist the actuator roll-off makes G_n numerically singular.
+    """
+    import numpy as np
+
+    from ..artefacts import Arrays
+    from ..ident.freqresp import freqresp_ss
+    from ..rigs import tdt2025 as rig
+    from ..uncertainty.multiplicative import bands_above, output_uncertainty
+    from ..uncertainty.weights import fit_uncertainty_weight, weight_magnitude
+    from .bound import bound_arrays
+
+    dt = _dt(params)
+    outputs = [str(o) for o in params.get("outputs", ["SG01", "LASER"])]
+    conds = rig.flight_conditions()
+    names = [c["name"] for c in conds]
+    mats = {"A": [], "B": [], "C": [], "D": []}
+    for c in conds:
+        p = rig.discrete_plant(c["name"], dt=dt)
+        rows = [list(p.output_labels).index(o) for o in outputs]
+        for k, M in zip("ABCD", (np.asarray(p.A), np.asarray(p.B)[:, :3], np.asarray(p.C)[rows],
+                                 np.asarray(p.D)[rows][:, :3])):
+            mats[k].append(M)
+        inputs_ = list(p.input_labels)[:3]
+    N, m, q = len(conds), 3, len(outputs)
+    ms = {k: np.stack(v) for k, v in mats.items()}
+    ms.update(dt=np.array(dt), delay=np.zeros((N, m), dtype=np.int64), u_mean=np.zeros((N, m)),
+              y_mean=np.zeros((N, q)), inputs=np.array(inputs_), outputs=np.array(outputs), runs=np.array(names),
+              fit=np.full((N, q), np.nan), nominal=np.array(names.index(rig.NOMINAL), dtype=np.int64),
+              outlier=np.zeros(N, dtype=bool))
+    models = Arrays(ms, kind="modelset", meta={
+        "fit": "NaN: the models are the rig's exact ZOH discretisations per Table 2 condition, not identified",
+        "delay": "0 samples: the fractional actuator delays are input-buffer states (rig.discrete_plant)",
+        "nominal": rig.NOMINAL})
+    order = int(params.get("order", 1))
+    f_max = float(params.get("f_max_hz", 60.0))
+    arr, info = bound_arrays(models, order=order, f_min=float(params.get("f_min_hz", 0.01)),
+                             points=params.get("points"), f_max=f_max)
+    f = arr["freq_hz"]
+    nom = int(ms["nominal"])
+    Gfull = np.stack([freqresp_ss(ms["A"][i], ms["B"][i], ms["C"][i], ms["D"][i], dt, f) for i in range(N)])
+    spread = output_uncertainty(Gfull, nom, freq_hz=f)
+    # reduced design model vs full-order rig at the design point
+    red_f = float(params.get("reduction_freq_hz", 0.5))
+    Ar, Br, Cr, Dr = _reduced_design_plant(red_f, int(params.get("n_keep_modes", 5)), outputs, dt)
+    G2 = np.stack([freqresp_ss(Ar, Br, Cr, Dr, dt, f), Gfull[nom]])
+    gap = output_uncertainty(G2, 0, freq_hz=f)
+    rnum, rden, rinfo = fit_uncertainty_weight(f, gap.l_o, order=order, return_info=True)
+    # per-output (1 x 3 row) l_o: separates the model difference from the conditioning of the 2-output G_n
+    per = np.stack([output_uncertainty(Gfull[:, :, [j], :], nom, freq_hz=f).l_o for j in range(q)])
+    per_red = np.stack([output_uncertainty(G2[:, :, [j], :], 0, freq_hz=f).l_o for j in range(q)])
+    arr.update(l_o_reduction=gap.l_o, w_reduction_num=np.asarray(rnum, float), w_reduction_den=np.asarray(rden, float),
+               w_reduction_abs=weight_magnitude(rnum, rden, f),
+               bands_reduction_above_one=np.array(bands_above(f, gap.l_o, 1.0), dtype=float).reshape(-1, 2),
+               worst=spread.worst, residual=spread.residual, residual_reduction=gap.residual, cond_nominal=spread.cond,
+               l_o_per_output=per, l_o_reduction_per_output=per_red, outputs=np.array(outputs),
+               conditions=np.array(names))
+    meta = {"max_ratio": float(info.get("max_ratio", 0.0)), "bands_above_one": info["bands_above_one"],
+            "reduction_max_ratio": float(rinfo["max_ratio"]), "reduction_freq_hz": red_f,
+            "n_keep_modes": int(params.get("n_keep_modes", 5)), "f_max_hz": f_max, "order": order,
+            "nominal": rig.NOMINAL, "outputs": outputs}
+    return {"bound": Arrays(arr, kind="bound", meta=meta), "models": models}
+
+
 def evaluate(params, inputs, ctx):
     """Gather every run's metrics and attach the published Table 6 / Figs. 17-18 values."""
     import numpy as np
@@ -465,6 +568,7 @@ def _history_figure(df, number, case, paper_ref, engage_s, ramp_s):
 def report(params, inputs, ctx):
     """Paper-style report: Table 6 published vs reproduced, Boeing summary, time histories, EKF tracking."""
     import numpy as np
+    import pandas as pd
 
     from ..report.figures import bar_summary, time_history
     from ..report.model import Note, ReportTable, pair
@@ -642,6 +746,13 @@ def report(params, inputs, ctx):
                                    paper_ref="Table 6", ylabel="SG01 RMS reduction [%]", annotate=False,
                                    alt="Grouped bars per Table 6 row: published and reproduced SG01 reduction."))
 
+    # uncertainty bound (l_o, w_o): crosswind eqs. 25-27 applied to this campaign
+    if inputs.get("bound") is not None:
+        btab, bfig, bmetrics = _bound_report(inputs["bound"], table_number=8, figure_number=n + 1)
+        tables.append(btab)
+        figures.append(bfig)
+        metrics = pd.concat([metrics, bmetrics], ignore_index=True)
+
     notes += [Note(t["title"], t["text"]) for t in params.get("notes", [])]
     notes.append(_trend_note(val, rows))
     if failed:
@@ -649,6 +760,84 @@ def report(params, inputs, ctx):
     headline = published_headline(ctx, metrics)
     model = campaign_model(ctx, headline=headline, tables=tables, figures=figures, notes=notes)
     return report_outputs(model, metrics, failed)
+
+
+def _bound_report(bd, table_number, figure_number, f_band_hz=20.0):
+    """Table, figure and metrics rows of the ``bound`` stage (l_o of the grid spread and of the reduction)."""
+    import numpy as np
+    import pandas as pd
+
+    from ..report.figures import bode_magnitude
+    from ..report.model import ReportTable
+    from ..uncertainty.weights import first_order_parameters
+
+    a, meta = bd.arrays, bd.meta
+    f = a["freq_hz"]
+    k = f <= f_band_hz
+    outs = [str(o) for o in a["outputs"]]
+    red_f = float(meta.get("reduction_freq_hz", 0.5))
+
+    def bands_txt(b):
+        b = np.asarray(b, float).reshape(-1, 2)
+        return ", ".join(f"{lo:.3g}-{hi:.3g}" for lo, hi in b) if b.size else "none"
+
+    def row(label, l_o, per, num, den, bands):
+        i = int(np.argmax(np.where(k, l_o, -np.inf)))
+        try:
+            kk, w1, w2 = first_order_parameters(num, den)
+            wpar = [kk, w1 / (2 * np.pi), w2 / (2 * np.pi)]
+        except Exception:  # noqa: BLE001 — higher-order weight: no eq. 26 form
+            wpar = [None, None, None]
+        ratio = float(np.max(np.abs(np.polyval(num, 2j * np.pi * f) / np.polyval(den, 2j * np.pi * f))
+                             / np.maximum(l_o, 1e-12 * l_o.max())))
+        return [label, float(l_o[i]), float(f[i]), bands_txt(bands),
+                " / ".join(f"{float(np.max(p[k])):.3g}" for p in per)] + wpar + [ratio]
+
+    rows = [row(f"Flight-condition grid: {len(a['conditions'])} Table 2 conditions, nominal {meta.get('nominal', '')}",
+                a["l_o"], a["l_o_per_output"], a["w_num"], a["w_den"], a["bands_above_one"]),
+            row(f"Reduced design model ({int(meta.get('n_keep_modes', 5))} modes, residualised at {red_f:g} Hz, "
+                "no actuator delays) vs full-order rig", a["l_o_reduction"], a["l_o_reduction_per_output"],
+                a["w_reduction_num"], a["w_reduction_den"], a["bands_reduction_above_one"])]
+    c = a["cond_nominal"]
+    i05 = int(np.argmin(np.abs(f - 0.5)))
+    tab = ReportTable(
+        number=table_number,
+        caption=f"Multiplicative output uncertainty l_o (crosswind eq. 25) from the three aileron commands to "
+                f"{' and '.join(outs)}, and its first-order weight w_o(s) = k (s/w_o2 + 1)/(s/w_o1 + 1) >= l_o "
+                f"(eqs. 26-27, fitted on {f[0]:.2g}-{f[-1]:.3g} Hz). Where l_o >= 1 the plant set admits a zero at "
+                "any phase, so a single feedback law must keep |T| < 1 there: feedback cannot reduce the response "
+                "in those bands. The paper has no such table",
+        columns=["Model set", f"max l_o < {f_band_hz:g} Hz", "at (Hz)", "Bands with l_o >= 1 (Hz)",
+                 f"max l_o per output < {f_band_hz:g} Hz ({' / '.join(outs)})", "w_o k", "w_o pole (Hz)",
+                 "w_o zero (Hz)", "max |w_o|/l_o"],
+        rows=rows, paper_ref="",
+        formats={f"max l_o < {f_band_hz:g} Hz": ".3g", "at (Hz)": ".3g", "w_o k": ".3g", "w_o pole (Hz)": ".3g",
+                 "w_o zero (Hz)": ".3g", "max |w_o|/l_o": ".3g"},
+        note=f"The {len(outs)}-output l_o uses the pseudo-inverse of the 2 x 3 nominal response, whose two rows are "
+             f"nearly parallel (both outputs are first-bending dominated: condition number {c[i05]:.0f} at 0.5 Hz, "
+             f"up to {float(np.max(c[k])):.0f} below {f_band_hz:g} Hz), so small model differences along the weak "
+             "direction are amplified; the per-output column (each output's 1 x 3 row alone, least squares) "
+             "separates the model difference from that conditioning. The models are the rig's exact 1 kHz "
+             "discretisations, not identified ones (no fit). w_o is first order as in eq. 26 and therefore "
+             "covers the resonance peaks with a large excess elsewhere (last column).")
+    fig = bode_magnitude(
+        f, {"l_o, flight-condition grid": a["l_o"], "l_o, reduced design model vs full-order rig": a["l_o_reduction"]},
+        {"|w_o|, grid": a["w_abs"], "|w_o|, reduction": a["w_reduction_abs"], "1 (0 dB)": np.ones_like(f)},
+        number=figure_number,
+        caption=f"Multiplicative output uncertainty l_o(f) ({' and '.join(outs)} from the aileron commands) of the "
+                "eight Table 2 flight conditions around Mach 0.55, 110 psf, and of the reduced design model against "
+                "the full-order rig at that point, with the fitted first-order weights |w_o|. The paper has no such "
+                "figure: this is the crosswind paper's eq. 25-27 method applied to this campaign (surrogate rig)",
+        paper_ref="", quantity="l_o, |w_o|",
+        alt=f"Two uncertainty curves over {f[0]:.2g}-{f[-1]:.3g} Hz with their dashed weights and the 0 dB line; "
+            f"l_o >= 1 for the grid in {bands_txt(a['bands_above_one'])} Hz and for the reduction in "
+            f"{bands_txt(a['bands_reduction_above_one'])} Hz.")
+
+    def mrow(metric, l_o):
+        return {"campaign": "tdt2025", "case": f"Uncertainty bound | {', '.join(outs)}", "metric": metric,
+                "value": float(np.max(l_o[k])), "unit": "1", "published": np.nan}
+    mt = pd.DataFrame([mrow("lo_max_below_20hz", a["l_o"]), mrow("lo_reduction_max_below_20hz", a["l_o_reduction"])])
+    return tab, fig, mt
 
 
 def _sniffer_fit_note(model):

@@ -95,6 +95,10 @@ def frequency_grid(dt, f_min_hz=0.01, n=None, *, points_per_decade=100, A=None,
                 fd, fn = wd_i / (2 * np.pi), wn_i / (2 * np.pi)
                 f.append(np.linspace(fd - 4 * ze_i * fn, fd + 4 * ze_i * fn, int(n_refine)))
     f = np.unique(np.concatenate(f))
+    # models sharing a pole (e.g. a set over operating points with an unchanged mode) refine it with
+    # points equal to a few ulps: drop near-duplicates (their log f coincide and break the sub-grid
+    # peak parabola of fit_uncertainty_weight)
+    f = f[np.r_[True, np.diff(f) > 1e-9 * f[1:]]]
     return f[(f >= f_min_hz) & (f <= f_nyq)]
 
 

@@ -134,6 +134,8 @@ def _peak_excess(g, x):
         x0, x1, x2 = x[k - 1], x[k], x[k + 1]
         y0, y1, y2 = g[k - 1], g[k], g[k + 1]
         d = (x0 - x1) * (x0 - x2) * (x1 - x2)
+        if not d:  # coincident samples: no parabola (the grid maximum already covers them)
+            continue
         a = (x2 * (y1 - y0) + x1 * (y0 - y2) + x0 * (y2 - y1)) / d
         b = (x2**2 * (y0 - y1) + x1**2 * (y2 - y0) + x0**2 * (y1 - y2)) / d
         if a < 0:
