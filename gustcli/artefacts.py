@@ -150,7 +150,8 @@ def _check_arrays(kind, arrays, where):
     dims = {}
     for name, spec in schema.items():
         if name not in arrays:
-            raise ArtefactError(f"missing array {name!r} required by kind {kind!r}", path=where)
+            raise ArtefactError(f"missing array {name!r}; expected every array of kind {kind!r}: {', '.join(schema)}",
+                                path=where)
         shape_spec, family = spec.split(":")
         letters = [s for s in shape_spec.split(",") if s]
         arr = arrays[name]
@@ -165,7 +166,8 @@ def _check_arrays(kind, arrays, where):
         for letter, size in zip(letters, arr.shape):
             if dims.setdefault(letter, size) != size:
                 raise ArtefactError(f"array {name!r} has shape {arr.shape}: dimension {letter!r} is {size}, "
-                                    f"but other arrays give {dims[letter]}", path=where)
+                                    f"but other arrays give {dims[letter]}; "
+                                    f"expected ({shape_spec}) for kind {kind!r}", path=where)
 
 
 def _check_table(kind, frame, where):
@@ -176,7 +178,8 @@ def _check_table(kind, frame, where):
 
     for col, fam in schema.items():
         if col not in frame.columns:
-            raise ArtefactError(f"missing column {col!r} required by kind {kind!r}", path=where)
+            raise ArtefactError(f"missing column {col!r}; expected the columns of kind {kind!r}: {', '.join(schema)}",
+                                path=where)
         if fam == "num" and not pd.api.types.is_numeric_dtype(frame[col]):
             raise ArtefactError(f"column {col!r} has dtype {frame[col].dtype}, expected numbers", path=where)
 
@@ -262,7 +265,7 @@ def deserialize(path, ext=None):
     path = Path(path)
     ext = ext or path.suffix.lstrip(".")
     if not path.is_file():
-        raise ArtefactError("file not found", path=path)
+        raise ArtefactError("file not found; expected an existing artefact file", path=path)
     if ext == "npz":
         return _read_npz(path)
     if ext == "parquet":
@@ -273,18 +276,56 @@ def deserialize(path, ext=None):
 def _read_npz(path):
     import numpy as np
 
+    # np.load falls back to pickle.load for anything that is neither a zip nor an .npy file
+    # (refused by allow_pickle=False, but with a misleading message): check the container first.
+    if not zipfile.is_zipfile(path):
+        raise ArtefactError("not a zip archive; expected an NPZ file (a zip of .npy members)", path=path)
     try:
         with np.load(path, allow_pickle=False) as npz:
             arrays = {name: npz[name] for name in npz.files}
     except ValueError as exc:  # object arrays need pickle: refused
-        raise ArtefactError(f"cannot load without pickle ({exc}); expected plain numeric/string arrays",
+        if "pickle" not in str(exc) and "Object arrays" not in str(exc):
+            raise ArtefactError(f"not a readable NPZ archive ({_exc_text(exc)}); expected .npy members",
+                                path=path) from exc
+        raise ArtefactError(f"cannot load without pickle ({_exc_text(exc)}); expected plain numeric/string arrays",
                             path=path) from exc
     except (zipfile.BadZipFile, OSError, EOFError, KeyError) as exc:
-        raise ArtefactError(f"not a readable NPZ archive ({exc})", path=path) from exc
+        raise ArtefactError(f"not a readable NPZ archive ({_exc_text(exc)}); expected an intact zip of .npy members",
+                            path=path) from exc
+    except Exception as exc:  # a corrupt .npy header (SyntaxError, TokenError...)
+        raise ArtefactError(f"not a readable NPZ archive (corrupt member header: {type(exc).__name__}); "
+                            "expected .npy members",
+                            path=path) from exc
     kind = str(arrays.pop("__kind__", "arrays"))
-    meta = json.loads(str(arrays.pop("__meta__"))) if "__meta__" in arrays else {}
+    try:
+        meta = json.loads(str(arrays.pop("__meta__"))) if "__meta__" in arrays else {}
+    except ValueError as exc:
+        raise ArtefactError(f"member '__meta__' is not valid JSON ({exc}); expected a JSON string", path=path) from exc
     _check_arrays(kind, arrays, path)
+    _check_values(kind, arrays, path)
     return Arrays(arrays, kind=kind, meta=meta)
+
+
+def _check_values(kind, arrays, where):
+    """Value checks on read for the model kinds (shapes and dtypes are checked by :func:`_check_arrays`)."""
+    import numpy as np
+
+    if kind not in ("modelset", "statespace"):
+        return
+    for name in ("A", "B", "C", "D", "dt"):
+        if not np.all(np.isfinite(arrays[name])):
+            raise ArtefactError(f"array {name!r} holds NaN/inf; expected finite numbers", path=where)
+    if not float(arrays["dt"]) > 0:
+        raise ArtefactError(f"dt = {float(arrays['dt'])!r}; expected a sampling period > 0 [s]", path=where)
+    if "delay" in arrays and np.asarray(arrays["delay"]).size and np.min(arrays["delay"]) < 0:
+        raise ArtefactError("array 'delay' holds a negative delay; expected delays >= 0 [samples]", path=where)
+    if kind == "modelset":
+        n_models = arrays["A"].shape[0]
+        if n_models == 0:
+            raise ArtefactError("the model set holds no model; expected at least one", path=where)
+        if not 0 <= int(arrays["nominal"]) < n_models:
+            raise ArtefactError(f"nominal index {int(arrays['nominal'])} out of range; expected 0..{n_models - 1}",
+                                path=where)
 
 
 def _read_parquet(path):
@@ -293,12 +334,16 @@ def _read_parquet(path):
 
     try:
         pat = pq.read_table(path)
-    except (pa.ArrowInvalid, OSError) as exc:
-        raise ArtefactError(f"not a readable Parquet file ({exc})", path=path) from exc
+    except (pa.ArrowException, OSError) as exc:
+        raise ArtefactError(f"not a readable Parquet file ({_exc_text(exc)}); expected an intact Parquet file",
+                            path=path) from exc
     md = pat.schema.metadata or {}
-    kind = md.get(b"gustcli.kind", b"table").decode()
-    units = json.loads(md.get(b"gustcli.units", b"{}"))
-    meta = json.loads(md.get(b"gustcli.meta", b"{}"))
+    try:
+        kind = md.get(b"gustcli.kind", b"table").decode()
+        units = json.loads(md.get(b"gustcli.units", b"{}"))
+        meta = json.loads(md.get(b"gustcli.meta", b"{}"))
+    except ValueError as exc:  # (UnicodeDecodeError and JSONDecodeError are ValueErrors)
+        raise ArtefactError(f"corrupt gustcli schema metadata ({exc}); expected JSON", path=path) from exc
     frame = pat.to_pandas()
     _check_table(kind, frame, path)
     return Table(frame, kind=kind, units=units, meta=meta)
@@ -378,17 +423,23 @@ class TimeSeriesData:
     dt: float
 
 
+def _exc_text(exc):
+    """An exception's message on one line (pyarrow and pandas messages may span lines)."""
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
 def _csv_header(path):
     with open(path, "rb") as fh:
         head = fh.read(1 << 16)
     if not head.strip():
         raise InputError("file is empty; expected a header line with columns t, u_<name>..., y_<name>...",
-                         path=path)
+                         path=path, where="line 1")
     first = head.split(b"\n", 1)[0].decode("utf-8-sig", errors="replace").strip("\r")
     if "\x00" in first:
-        raise InputError("line 1 holds NUL bytes; expected a text CSV header", path=path)
+        raise InputError("NUL bytes in the header; expected a text CSV header", path=path, where="line 1")
     if ";" in first and "," not in first:
-        raise InputError("line 1 is separated by ';'; expected comma-separated columns", path=path)
+        raise InputError("header is separated by ';'; expected comma-separated columns", path=path,
+                         where="line 1")
     return [c.strip() for c in first.split(",")]
 
 
@@ -431,8 +482,10 @@ def read_timeseries(path, *, max_bytes=2 << 30, min_samples=2):
 
         try:
             schema = pq.read_schema(path)
-        except (pa.ArrowInvalid, OSError) as exc:
-            raise InputError(f"not a readable Parquet file ({exc})", path=path) from exc
+        except (pa.ArrowException, OSError) as exc:
+            raise InputError(f"not a readable Parquet file ({_exc_text(exc)}); expected a Parquet file with columns "
+                             "t, u_*, y_*",
+                             path=path) from exc
         columns = list(schema.names)
     else:
         columns = _csv_header(path)
@@ -441,13 +494,23 @@ def read_timeseries(path, *, max_bytes=2 << 30, min_samples=2):
     import pandas as pd
 
     if is_parquet:
-        frame = pd.read_parquet(path)
-    else:
         try:
-            frame = pd.read_csv(path, dtype={"run": str} if "run" in columns else None,
-                                encoding="utf-8-sig", skipinitialspace=True)
-        except (pd.errors.ParserError, UnicodeDecodeError) as exc:
-            raise InputError(f"cannot parse as CSV ({str(exc).splitlines()[0]})", path=path) from exc
+            frame = pd.read_parquet(path)
+        except (pa.ArrowException, OSError, ValueError) as exc:  # e.g. corrupt data pages
+            raise InputError(f"not a readable Parquet file ({_exc_text(exc)}); expected an intact Parquet "
+                             "file", path=path) from exc
+    else:
+        import warnings
+
+        try:
+            with warnings.catch_warnings():
+                # a row longer than the header would silently become the index, shifting every column
+                warnings.simplefilter("error", pd.errors.ParserWarning)
+                frame = pd.read_csv(path, dtype={"run": str} if "run" in columns else None,
+                                    encoding="utf-8-sig", skipinitialspace=True, index_col=False)
+        except (pd.errors.ParserError, pd.errors.ParserWarning, UnicodeDecodeError) as exc:
+            raise InputError(f"cannot parse as CSV ({_exc_text(exc)}); expected one value per "
+                             "header column on every row", path=path) from exc
         frame.columns = [str(c).strip() for c in frame.columns]
     return timeseries_from_frame(frame, source=path, header_rows=0 if is_parquet else 1, min_samples=min_samples)
 
@@ -472,7 +535,8 @@ def _check_columns(columns, path):
         raise InputError("no output columns; expected at least one 'y_<name>' column", path=path, where="header")
     for c in u_cols + y_cols + op_cols:
         if len(c) <= 2 or (c.startswith("op_") and len(c) <= 3):
-            raise InputError(f"column {c!r} has no name after its prefix", path=path, where="header")
+            raise InputError(f"column {c!r} has no name after its prefix; expected e.g. 'u_flap' or 'y_SG01'",
+                             path=path, where="header")
     unknown = [c for c in columns if c not in ("t", "run") and c not in u_cols + y_cols + op_cols]
     if unknown:
         raise InputError(f"unexpected column {unknown[0]!r}; expected t, u_<name>, y_<name>, run or op_<name>",
@@ -501,7 +565,8 @@ def timeseries_from_frame(frame, *, source, header_rows=1, min_samples=2):
     is_parquet = header_rows == 0
     numeric = ["t"] + u_cols + y_cols + op_cols
     if len(frame) == 0:
-        raise InputError("no data rows; expected at least one sample", path=path)
+        raise InputError("no data rows; expected at least one sample", path=path,
+                         where=f"row {2 - is_parquet}")
     values = {}
     for c in numeric:
         col = pd.to_numeric(frame[c], errors="coerce")
@@ -518,7 +583,12 @@ def timeseries_from_frame(frame, *, source, header_rows=1, min_samples=2):
                              path=path, where=f"row {row + 2 - is_parquet}, column {c!r}")
         values[c] = arr
     if "run" in frame.columns:
-        labels = frame["run"].astype(str).to_numpy()
+        missing = frame["run"].isna().to_numpy()
+        if missing.any():
+            row = int(np.flatnonzero(missing)[0])
+            raise InputError("empty run label; expected a run label on every row", path=path,
+                             where=f"row {row + 2 - is_parquet}, column 'run'")
+        labels = np.array([str(x) for x in frame["run"]], dtype=object)
         order, first_rows = [], {}
         for i, lab in enumerate(labels):
             if lab not in first_rows:
@@ -547,7 +617,7 @@ def timeseries_from_frame(frame, *, source, header_rows=1, min_samples=2):
         d = np.diff(tt)
         if np.any(d <= 0):
             r = lo + int(np.flatnonzero(d <= 0)[0]) + 1
-            raise InputError(f"t = {values['t'][r]!r} does not increase; expected strictly increasing time",
+            raise InputError(f"t = {float(values['t'][r])!r} does not increase; expected strictly increasing time",
                              path=path, where=f"row {r + header_off}, column 't'")
         step = (tt[-1] - tt[0]) / (tt.size - 1)
         dev = np.abs(d - step) > 1e-6 * step

@@ -74,7 +74,7 @@ def list_campaigns(root):
         try:
             with open(p, "rb") as fh:
                 title = tomllib.load(fh).get("campaign", {}).get("title", "")
-        except (tomllib.TOMLDecodeError, OSError) as exc:
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError, OSError, AttributeError) as exc:
             title = f"(unreadable: {exc})"
         out.append((p.stem, str(title), p))
     return out
@@ -84,14 +84,16 @@ def resolve_data_path(root, rel, *, where):
     """Resolve ``data:REL`` strictly inside ``ROOT/data``."""
     data_dir = (Path(root) / "data").resolve()
     if not rel or Path(rel).is_absolute():
-        raise CampaignError(f"data path {rel!r} must be relative to the project's data/ directory", path=where[0],
+        raise CampaignError(f"data path {rel!r} is empty or absolute; expected a path relative to the project's "
+                            "data/ directory", path=where[0],
                             where=where[1])
     p = (data_dir / rel).resolve()
     if data_dir != p and data_dir not in p.parents:
         raise CampaignError(f"data path {rel!r} leaves the project's data/ directory; expected a file under data/",
                             path=where[0], where=where[1])
     if not p.is_file():
-        raise CampaignError(f"data file {rel!r} not found under {data_dir}", path=where[0], where=where[1])
+        raise CampaignError(f"data file {rel!r} not found; expected an existing file under {data_dir}", path=where[0],
+                            where=where[1])
     return p
 
 
@@ -146,21 +148,22 @@ def load_campaign(root, name, *, reduced=False):
     path = root / "pipelines" / f"{name}.toml"
     if not path.is_file():
         known = ", ".join(n for n, _, _ in list_campaigns(root)) or "none"
-        raise InputError(f"unknown campaign {name!r}; known campaigns: {known}", path=path)
+        raise InputError(f"unknown campaign {name!r}; expected one of the known campaigns: {known}", path=path)
     try:
         with open(path, "rb") as fh:
             doc = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise CampaignError(f"not valid TOML ({exc})", path=path) from exc
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise CampaignError(f"not valid TOML ({exc}); expected a UTF-8 TOML document", path=path) from exc
     for k in doc:
         _expect(k in _TOP_KEYS, f"unknown top-level key; expected one of {sorted(_TOP_KEYS)}", path, k)
     meta = doc.get("campaign")
-    _expect(isinstance(meta, dict), "missing [campaign] table with name and title", path, "campaign")
+    _expect(isinstance(meta, dict), "missing [campaign] table; expected a table with at least a title", path,
+            "campaign")
     for k, v in meta.items():
         _expect(k in _CAMPAIGN_KEYS, f"unknown key; expected one of {sorted(_CAMPAIGN_KEYS)}", path, f"campaign.{k}")
         _expect(isinstance(v, _CAMPAIGN_KEYS[k]), f"expected a string, got {type(v).__name__}", path, f"campaign.{k}")
     _expect("title" in meta, "missing key; expected a campaign title", path, "campaign.title")
-    _expect(meta.get("name", name) == name, f"name {meta.get('name')!r} differs from the file name {name!r}",
+    _expect(meta.get("name", name) == name, f"name {meta.get('name')!r} differs from the file name; expected {name!r}",
             path, "campaign.name")
     _expect(meta.get("data_origin", "surrogate") in ("surrogate", "measured"),
             "expected 'surrogate' or 'measured'", path, "campaign.data_origin")
@@ -176,7 +179,7 @@ def load_campaign(root, name, *, reduced=False):
     stages = {}
     for sid, sd in stages_doc.items():
         w = f"stages.{sid}"
-        _expect(_ID.match(sid), "stage ids are lower-case identifiers ([a-z][a-z0-9_]*)", path, w)
+        _expect(_ID.match(sid), "bad stage id; expected a lower-case identifier ([a-z][a-z0-9_]*)", path, w)
         _expect(isinstance(sd, dict), "expected a table", path, w)
         for k in sd:
             _expect(k in _STAGE_KEYS, f"unknown key; expected one of {sorted(_STAGE_KEYS)}", path, f"{w}.{k}")
@@ -185,6 +188,7 @@ def load_campaign(root, name, *, reduced=False):
                 f"{w}.uses")
         _expect(uses in STAGES, f"unknown stage {uses!r}; expected one of {', '.join(sorted(STAGES))}", path,
                 f"{w}.uses")
+        _expect(isinstance(sd.get("doc", ""), str), "expected a string", path, f"{w}.doc")
         params = sd.get("params", {})
         _expect(isinstance(params, dict), "expected a table", path, f"{w}.params")
         _check_value(params, path, f"{w}.params")
@@ -216,28 +220,32 @@ def load_campaign(root, name, *, reduced=False):
                 _expect(isinstance(foreach, list) and all(isinstance(r, dict) for r in foreach),
                         "expected an array of tables", path, f"reduced.{sid}.foreach")
             for k in red:
-                _expect(k in params, "overrides a parameter the stage does not declare", path, f"reduced.{sid}.{k}")
+                _expect(k in params, "overrides a parameter the stage does not declare; expected a key of its params",
+                        path, f"reduced.{sid}.{k}")
             _check_value(red, path, f"reduced.{sid}")
             params = {**params, **red}
         keys0 = None
         for i, row in enumerate(foreach):
             _check_value(row, path, f"{w}.foreach[{i}]")
-            _expect(row, "empty row", path, f"{w}.foreach[{i}]")
+            _expect(row, "empty row; expected at least one key = value", path, f"{w}.foreach[{i}]")
             keys0 = keys0 or set(row)
-            _expect(set(row) == keys0, f"row keys {sorted(row)} differ from the first row's {sorted(keys0)}",
+            _expect(set(row) == keys0, f"row keys {sorted(row)} differ from the first row's; expected {sorted(keys0)}",
                     path, f"{w}.foreach[{i}]")
             for k in row:
-                _expect(k not in params, f"fan-out key {k!r} also set in params", path, f"{w}.foreach[{i}].{k}")
+                _expect(k not in params, f"fan-out key {k!r} also set in params; expected each key in params or "
+                                        "foreach, not both", path, f"{w}.foreach[{i}].{k}")
         stages[sid] = StageDecl(sid, uses, params, inputs, list(foreach), str(sd.get("doc", "")))
     for sid in reduced_doc:
-        _expect(sid in stages, "reduced overrides for a stage that does not exist", path, f"reduced.{sid}")
+        _expect(sid in stages, f"reduced overrides for a stage that does not exist; expected one of "
+                              f"{', '.join(stages)}", path, f"reduced.{sid}")
     # references: existing stage and declared output
     for sid, st in stages.items():
         for iname, ref in st.inputs.items():
             if ref[0] != "stage":
                 continue
             wi = f"stages.{sid}.inputs.{iname}"
-            _expect(ref[1] in stages, f"references stage {ref[1]!r}, which this campaign does not declare",
+            _expect(ref[1] in stages, f"references stage {ref[1]!r}, which this campaign does not declare; "
+                                      f"expected one of {', '.join(stages)}",
                     path, wi)
             outs = STAGES[stages[ref[1]].uses].outputs
             _expect(ref[2] in outs, f"stage {ref[1]!r} ({stages[ref[1]].uses}) has no output {ref[2]!r}; "

@@ -207,6 +207,9 @@ def run_campaign(campaign, cache, *, until=None, force=False, executor=None, pro
                         if man is not None:
                             finish(inst, man, hashes, code, True)
                             continue
+                        rec = cache.last_record(campaign.name, inst.id)
+                        if rec is not None and rec.get("key") == key and not cache.manifest_path(key).exists():
+                            cache.warnings.append(f"cache manifest of {inst.id} ({key[:12]}) is missing; recomputing")
                     task = {
                         "cache_dir": str(cache.root), "key": key, "uses": inst.uses, "stage": inst.stage,
                         "instance_id": inst.id, "params": inst.params, "row": inst.row, "inputs": specs,

@@ -74,6 +74,68 @@ def _read_npz(path, kinds):
     return art
 
 
+def _read_signal_table(path, what, max_bytes=2 << 30, text_columns=()):
+    """A CSV/Parquet of numeric columns with a time column ``t``, validated (exit 2 on anything malformed).
+
+    Every column (but ``text_columns``) must hold finite numbers; a message names the file, the row or column
+    and what was expected.
+    """
+    import warnings
+
+    import numpy as np
+    import pandas as pd
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"file not found; expected a {what}", path=path)
+    if path.stat().st_size > max_bytes:
+        raise InputError(f"file is {path.stat().st_size / 2**30:.1f} GiB; expected at most "
+                         f"{max_bytes / 2**30:.1f} GiB", path=path)
+    is_parquet = path.suffix.lower() in (".parquet", ".pq")
+    try:
+        if is_parquet:
+            df = pd.read_parquet(path)
+        else:
+            from ..artefacts import _csv_header
+
+            header = _csv_header(path)  # empty file, NUL bytes, ';' separators
+            dup = [c for i, c in enumerate(header) if c in header[:i]]
+            if dup:
+                raise InputError(f"column {dup[0]!r} appears twice; expected unique column names", path=path,
+                                 where="header")
+            with warnings.catch_warnings():
+                warnings.simplefilter("error", pd.errors.ParserWarning)
+                df = pd.read_csv(path, encoding="utf-8-sig", skipinitialspace=True, index_col=False)
+            df.columns = [str(c).strip() for c in df.columns]
+    except InputError:
+        raise
+    except (ValueError, OSError, pd.errors.ParserWarning) as exc:  # ParserError, UnicodeDecodeError, ArrowInvalid
+        kind = "Parquet file" if is_parquet else "CSV file"
+        raise InputError(f"not a readable {kind} ({' '.join(str(exc).split()) or type(exc).__name__}); "
+                         f"expected a {what}", path=path) from exc
+    if "t" not in df.columns:
+        raise InputError(f"no column 't'; expected a {what}", path=path, where="header")
+    if len(df) == 0:
+        raise InputError(f"no data rows; expected a {what}", path=path, where=f"row {1 if is_parquet else 2}")
+    off = 1 if is_parquet else 2
+    for c in df.columns:
+        if c in text_columns:
+            continue
+        col = pd.to_numeric(df[c], errors="coerce")
+        bad = (col.isna() & df[c].notna()).to_numpy()
+        if bad.any():
+            r = int(np.flatnonzero(bad)[0])
+            raise InputError(f"value {df[c].iloc[r]!r} is not a number; expected a numeric value", path=path,
+                             where=f"row {r + off}, column {c!r}")
+        arr = col.to_numpy(dtype=float)
+        if not np.all(np.isfinite(arr)):
+            r = int(np.flatnonzero(~np.isfinite(arr))[0])
+            raise InputError(f"value {arr[r]} is not finite; expected a finite number (no NaN/inf/empty cells)",
+                             path=path, where=f"row {r + off}, column {c!r}")
+        df[c] = arr
+    return df
+
+
 def synthesize_file(plant, out, *, bound=None, M_S=2.0, f_S=7.0, A_S=1e-4, f_u=50.0, outputs=None):
     """Discrete mixed-sensitivity H∞ controller for a plant file; writes a ``statespace`` NPZ.
 
@@ -115,11 +177,7 @@ def simulate_file(plant, signals, out, *, controller=None):
     G = statespace_from_artefact(_read_npz(plant, ("statespace", "modelset")), plant)
     p, m = G.noutputs, G.ninputs
     sig = Path(signals)
-    if not sig.is_file():
-        raise InputError("file not found; expected a CSV/Parquet of input signals", path=sig)
-    df = pd.read_parquet(sig) if sig.suffix in (".parquet", ".pq") else pd.read_csv(sig)
-    if "t" not in df.columns:
-        raise InputError("no column 't'; expected time [s] and signal columns", path=sig, where="header")
+    df = _read_signal_table(sig, "CSV/Parquet of input signals: time t [s] and u_*/r_*/d_* columns")
     t = df["t"].to_numpy(float)
 
     def cols(prefix, k):
@@ -153,11 +211,7 @@ def evaluate_file(path, out, *, engage_s, settle_s=0.0):
     from ..evaluate.metrics import rms, rms_reduction_pct
 
     path = Path(path)
-    if not path.is_file():
-        raise InputError("file not found; expected a time-series CSV/Parquet", path=path)
-    df = pd.read_parquet(path) if path.suffix in (".parquet", ".pq") else pd.read_csv(path)
-    if "t" not in df.columns:
-        raise InputError("no column 't'", path=path, where="header")
+    df = _read_signal_table(path, "time-series CSV/Parquet: time t [s] and numeric channel columns")
     t = df["t"].to_numpy(float)
     before = (t >= settle_s) & (t < engage_s)
     after = t >= engage_s

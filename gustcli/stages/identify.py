@@ -210,19 +210,12 @@ def sindy(params, inputs, ctx):
 
 def identify_sindy_file(path, out, *, library, target, threshold=None):
     """``gustcli identify --sindy FILE``: sparse fit of ``target`` on the library; writes an NPZ."""
-    import pandas as pd
-
     from ..artefacts import Arrays, write_artefact
+    from .generic import _read_signal_table
 
     path = Path(path)
-    if not path.is_file():
-        raise InputError("file not found", path=path)
-    try:
-        frame = pd.read_parquet(path) if path.suffix in (".parquet", ".pq") else pd.read_csv(path)
-    except Exception as exc:  # noqa: BLE001
-        raise InputError(f"cannot read ({exc})", path=path) from exc
-    if "t" not in frame.columns:
-        raise InputError("no column 't'; expected a time column in seconds", path=path, where="header")
+    # validated like every other file read: one-line errors with row/column, finite numbers only
+    frame = _read_signal_table(path, "CSV/Parquet of time t [s] and numeric feature columns", text_columns=("run",))
     res = _fit_frame(frame, target, library, threshold, path)
     write_artefact(Arrays(_sindy_arrays(res, library), kind="sindy"), out)
     lines = [f"{'term':<20} {'coefficient':>14}"]

@@ -1,0 +1,492 @@
+"""Malformed inputs at every entry point: exit 2, one stderr line naming file, place and expectation; nothing written.
+
+The committed corpus (``tests/corpus/``) holds small text files; binary and large cases (NPZ, Parquet, a 3 GB
+sparse file, non-UTF-8 bytes) are generated here in ``tmp_path``.
+"""
+
+import os
+import shutil
+import time
+import types
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+CORPUS = Path(__file__).resolve().parents[1] / "corpus"
+
+
+@pytest.fixture
+def cli(capfd, monkeypatch):
+    """``gustcli ...`` through the CLI entry point ``gustcli.cli.main``, in this process (no interpreter start-up
+    per case, so the whole corpus runs in seconds); ``test_entry_points_in_a_real_process`` repeats one case
+    per entry point with ``python -m gustcli.cli`` in a subprocess."""
+    from gustcli.cli import main
+
+    def run(root, *args, cache=None):
+        argv = ["--project", str(root)] + (["--cache-dir", str(cache)] if cache is not None else []) + list(args)
+        monkeypatch.chdir(root)
+        capfd.readouterr()
+        code = main(argv)
+        out, err = capfd.readouterr()
+        return types.SimpleNamespace(returncode=code, stdout=out, stderr=err)
+
+    return run
+
+
+def _tree(root):
+    """Every path under ``root`` with its size and mtime (to prove nothing was written)."""
+    return {str(p.relative_to(root)): (p.stat().st_size, p.stat().st_mtime_ns) for p in Path(root).rglob("*")}
+
+
+def _one_line_error(r, *needles):
+    lines = [x for x in r.stderr.strip().splitlines() if x.strip()]
+    assert r.returncode == 2, (r.returncode, r.stderr)
+    assert len(lines) == 1, r.stderr
+    assert "Traceback" not in r.stderr and "internal error" not in r.stderr, r.stderr
+    msg = lines[0]
+    assert "expected" in msg, msg
+    for n in needles:
+        assert n in msg, (n, msg)
+    return msg
+
+
+def _check_file_cmd(cli, project, tmp_path, src, args, needles, *, name=None):
+    """Run ``gustcli ARGS`` on a private copy of ``src``; assert the error contract and that nothing was written."""
+    work = tmp_path / "in"
+    work.mkdir(exist_ok=True)
+    f = work / (name or Path(src).name)
+    if Path(src) != f:
+        shutil.copy(src, f)
+    before = _tree(tmp_path)
+    r = cli(project, *[str(f) if a == "{f}" else a for a in args], cache=tmp_path / "cache")
+    msg = _one_line_error(r, str(f), *needles)
+    assert _tree(tmp_path) == before, "something was written"
+    return msg
+
+
+# --- identify: committed CSV corpus ------------------------------------------------------------------------
+IDENTIFY_CSV = [
+    ("no_t.csv", ["header", "no column 't'"]),
+    ("dup_column.csv", ["header", "'u_a' appears twice"]),
+    ("text_in_numeric.csv", ["row 3, column 'y_b'", "'oops' is not a number"]),
+    ("nan.csv", ["row 4, column 'u_a'", "not finite"]),
+    ("inf.csv", ["row 3, column 'y_b'", "not finite"]),
+    ("empty_cell.csv", ["row 3, column 'u_a'", "not finite"]),
+    ("jittered_t.csv", ["row 4, column 't'", "uniform sampling"]),
+    ("repeated_t.csv", ["row 4, column 't'", "does not increase"]),
+    ("single_sample.csv", ["row 2", "1 sample(s)", "at least 2"]),
+    ("constant_input.csv", ["column 'u_a'", "constant"]),
+    ("op_varies_in_run.csv", ["row 4, column 'op_re'", "operating point changes"]),
+    ("bom_text_in_numeric.csv", ["row 3, column 'y_b'", "'bad' is not a number"]),  # BOM does not hide 't'
+    ("semicolon.csv", ["line 1", "';'", "comma-separated"]),
+    ("bom_semicolon.csv", ["line 1", "';'"]),
+    ("empty.csv", ["line 1", "empty"]),
+    ("whitespace_only.csv", ["line 1", "empty"]),
+    ("header_only.csv", ["row 2", "no data rows"]),
+    ("ragged_row.csv", ["line 3", "cannot parse as CSV"]),
+    ("no_inputs.csv", ["header", "'u_<name>'"]),
+    ("no_outputs.csv", ["header", "'y_<name>'"]),
+    ("unknown_column.csv", ["header", "'temperature'"]),
+    ("empty_column_name.csv", ["header", "column 2 has an empty name"]),
+    ("prefix_without_name.csv", ["header", "'u_' has no name"]),
+    ("run_not_contiguous.csv", ["row 5, column 'run'", "not contiguous"]),
+    ("runs_differing_dt.csv", ["row 5, column 't'", "one sampling period"]),
+    ("empty_run_label.csv", ["row 4, column 'run'", "empty run label"]),  # found by hypothesis (IndexError)
+]
+
+
+@pytest.mark.parametrize("name,needles", IDENTIFY_CSV, ids=[c[0] for c in IDENTIFY_CSV])
+def test_identify_csv_corpus(project, cli, tmp_path, name, needles):
+    _check_file_cmd(cli, project, tmp_path, CORPUS / "identify" / name, ["identify", "{f}"], needles)
+
+
+def test_corpus_is_complete():
+    """Every committed corpus file is exercised by a parametrised case (and the corpus stays small text)."""
+    used = {f"identify/{n}" for n, _ in IDENTIFY_CSV} | {f"signals/{n}" for n, *_ in SIGNALS} | \
+           {f"campaign/{n}" for n, _ in CAMPAIGNS}
+    present = {str(p.relative_to(CORPUS)) for p in CORPUS.rglob("*") if p.is_file()}
+    assert present == used
+    assert all(p.stat().st_size < 4096 for p in CORPUS.rglob("*") if p.is_file())
+    assert len(present) >= 30
+
+
+# --- identify: generated binary / Parquet / huge cases ---------------------------------------------------------
+def _frame(n=50):
+    t = np.arange(n) * 0.01
+    return pd.DataFrame({"t": t, "u_a": np.sign(np.sin(7 * t)) + 0.1, "y_b": np.cos(t)})
+
+
+def _gen_latin1(p):
+    p.write_bytes("t,u_\xe9,y_b\n0,1,1\n0.01,2,3\n".encode("latin-1"))
+
+
+def _gen_nul(p):
+    p.write_bytes(b"t,u_a\x00,y_b\n0,1,1\n")
+
+
+def _gen_pq_no_t(p):
+    _frame().drop(columns="t").to_parquet(p)
+
+
+def _gen_pq_text(p):
+    df = _frame()
+    df["y_b"] = df["y_b"].astype(str)
+    df.loc[3, "y_b"] = "high"
+    df.to_parquet(p)
+
+
+def _gen_pq_null(p):
+    df = _frame()
+    df.loc[5, "u_a"] = None
+    df.to_parquet(p)
+
+
+def _gen_pq_truncated(p):
+    _frame().to_parquet(p)
+    p.write_bytes(p.read_bytes()[:-40])
+
+
+def _gen_pq_corrupt_page(p):
+    _frame(2000).to_parquet(p, compression="snappy")
+    b = bytearray(p.read_bytes())
+    b[100:160] = b"\0" * 60  # inside the first column chunk; the footer stays readable
+    p.write_bytes(bytes(b))
+
+
+def _gen_pq_jitter(p):
+    df = _frame()
+    df.loc[10, "t"] += 1e-4
+    df.to_parquet(p)
+
+
+def _gen_pq_list_column(p):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    pq.write_table(pa.table({"t": [0.0, 0.01], "u_a": [[1.0], [2.0]], "y_b": [1.0, 2.0]}), p)
+
+
+GENERATED = [
+    ("latin1.csv", _gen_latin1, ["cannot parse as CSV", "utf-8"]),
+    ("nul.csv", _gen_nul, ["line 1", "NUL"]),
+    ("no_t.parquet", _gen_pq_no_t, ["header", "no column 't'"]),
+    ("text.parquet", _gen_pq_text, ["row 4, column 'y_b'", "'high' is not a number"]),
+    ("null.parquet", _gen_pq_null, ["row 6, column 'u_a'", "not finite"]),
+    ("truncated.parquet", _gen_pq_truncated, ["not a readable Parquet file"]),
+    ("corrupt_page.parquet", _gen_pq_corrupt_page, ["not a readable Parquet file"]),
+    ("jittered.parquet", _gen_pq_jitter, ["row 11, column 't'", "uniform"]),
+    ("list_column.parquet", _gen_pq_list_column, ["row 1, column 'u_a'", "not a number"]),
+]
+
+
+@pytest.mark.parametrize("name,gen,needles", GENERATED, ids=[c[0] for c in GENERATED])
+def test_identify_generated(project, cli, tmp_path, name, gen, needles):
+    (tmp_path / "in").mkdir()
+    f = tmp_path / "in" / name
+    gen(f)
+    _check_file_cmd(cli, project, tmp_path, f, ["identify", "{f}"], needles)
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".parquet"])
+def test_identify_refuses_3gb_sparse_file_without_reading_it(project, cli, tmp_path, suffix):
+    (tmp_path / "in").mkdir()
+    f = tmp_path / "in" / f"huge{suffix}"
+    with open(f, "wb") as fh:
+        fh.write(b"t,u_a,y_b\n0,1,1\n")
+        fh.truncate(3 << 30)  # sparse: no data blocks are allocated
+    assert f.stat().st_size == 3 << 30
+    if hasattr(os, "statvfs") and hasattr(f.stat(), "st_blocks"):
+        assert f.stat().st_blocks * 512 < 1 << 20  # really sparse
+    import resource
+
+    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB, high-water mark of this process
+    t0 = time.perf_counter()
+    _check_file_cmd(cli, project, tmp_path, f, ["identify", "{f}"], ["3.0 GiB", "at most"])
+    assert time.perf_counter() - t0 < 5.0  # refused from the size, not after reading 3 GB
+    assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - rss0 < 200 * 1024  # never loaded into memory
+
+
+# --- NPZ artefacts: bound / synthesize / simulate ------------------------------------------------------------
+def _modelset(**over):
+    ms = {"A": np.full((2, 1, 1), 0.5), "B": np.ones((2, 1, 1)), "C": np.ones((2, 1, 1)), "D": np.zeros((2, 1, 1)),
+              "dt": np.array(0.01), "delay": np.zeros((2, 1), np.int64), "u_mean": np.zeros((2, 1)), "y_mean": np.zeros((2, 1)),
+              "inputs": np.array(["a"]), "outputs": np.array(["b"]), "runs": np.array(["r1", "r2"]), "fit": np.zeros((2, 1)),
+              "nominal": np.array(0), "outlier": np.zeros(2, bool)}
+    ms.update(over)
+    return {k: v for k, v in ms.items() if v is not None}
+
+
+def _savez(p, kind, arrays):
+    np.savez(p, __kind__=np.array(kind), **arrays)
+
+
+class _Payload:
+    def __init__(self, target):
+        self.target = target
+
+    def __reduce__(self):
+        return (open, (self.target, "w"))
+
+
+def _gen_object_array(p):
+    np.save(p.with_suffix(".npy"), np.array([{"a": 1}], dtype=object), allow_pickle=True)
+    with zipfile.ZipFile(p, "w") as z:
+        z.write(p.with_suffix(".npy"), "A.npy")
+    p.with_suffix(".npy").unlink()
+
+
+def _gen_savez_pickle(p):
+    np.savez(p, A=np.array([None, 1], dtype=object), allow_pickle=True)
+
+
+def _gen_truncated(p):
+    _savez(p, "modelset", _modelset())
+    p.write_bytes(p.read_bytes()[:300])
+
+
+def _gen_not_zip(p):
+    p.write_bytes(b"A,B\n1,2\n")
+
+
+def _gen_empty(p):
+    p.write_bytes(b"")
+
+
+def _gen_bad_member_header(p):
+    with zipfile.ZipFile(p, "w") as z:
+        z.writestr("A.npy", b"\x93NUMPY\x01\x00\x10\x00{'descr': garbage}")
+
+
+def _gen_missing_key(p):
+    _savez(p, "modelset", _modelset(B=None))
+
+
+def _gen_wrong_shape(p):
+    _savez(p, "modelset", _modelset(B=np.ones((2, 3, 1))))
+
+
+def _gen_wrong_ndim(p):
+    _savez(p, "modelset", _modelset(dt=np.array([0.01, 0.02])))
+
+
+def _gen_wrong_dtype(p):
+    _savez(p, "modelset", _modelset(runs=np.array([1, 2])))
+
+
+def _gen_nan_matrix(p):
+    _savez(p, "modelset", _modelset(A=np.full((2, 1, 1), np.nan)))
+
+
+def _gen_bad_dt(p):
+    _savez(p, "modelset", _modelset(dt=np.array(-0.01)))
+
+
+def _gen_bad_nominal(p):
+    _savez(p, "modelset", _modelset(nominal=np.array(7)))
+
+
+def _gen_negative_delay(p):
+    _savez(p, "modelset", _modelset(delay=-np.ones((2, 1), np.int64)))
+
+
+def _gen_bad_meta(p):
+    np.savez(p, __kind__=np.array("modelset"), __meta__=np.array("{not json"), **_modelset())
+
+
+def _gen_wrong_kind(p):
+    np.savez(p, x=np.zeros(3))
+
+
+NPZ = [
+    ("object_array.npz", _gen_object_array, ["without pickle"]),
+    ("savez_pickle.npz", _gen_savez_pickle, ["without pickle"]),
+    ("truncated.npz", _gen_truncated, ["not a zip archive"]),
+    ("not_zip.npz", _gen_not_zip, ["not a zip archive"]),
+    ("empty.npz", _gen_empty, ["not a zip archive"]),
+    ("bad_member_header.npz", _gen_bad_member_header, ["not a readable NPZ"]),
+    ("missing_key.npz", _gen_missing_key, ["missing array 'B'", "modelset"]),
+    ("wrong_shape.npz", _gen_wrong_shape, ["array 'B'", "(2, 3, 1)"]),
+    ("wrong_ndim.npz", _gen_wrong_ndim, ["array 'dt'", "shape (2,)"]),
+    ("wrong_dtype.npz", _gen_wrong_dtype, ["array 'runs'", "unicode"]),
+    ("nan_matrix.npz", _gen_nan_matrix, ["array 'A'", "NaN/inf"]),
+    ("bad_dt.npz", _gen_bad_dt, ["dt = -0.01", "> 0"]),
+    ("bad_nominal.npz", _gen_bad_nominal, ["nominal index 7", "0..1"]),
+    ("negative_delay.npz", _gen_negative_delay, ["array 'delay'", ">= 0"]),
+    ("bad_meta.npz", _gen_bad_meta, ["'__meta__'", "JSON"]),
+    ("wrong_kind.npz", _gen_wrong_kind, ["model-set NPZ"]),
+]
+
+
+@pytest.mark.parametrize("name,gen,needles", NPZ, ids=[c[0] for c in NPZ])
+def test_bound_npz(project, cli, tmp_path, name, gen, needles):
+    (tmp_path / "in").mkdir()
+    f = tmp_path / "in" / name
+    gen(f)
+    _check_file_cmd(cli, project, tmp_path, f, ["bound", "{f}"], needles)
+
+
+@pytest.mark.parametrize("role,case", [("synthesize", NPZ[0]), ("simulate", NPZ[11]), ("controller", NPZ[3]),
+                                       ("bound_weight", NPZ[7]), ("synthesize", NPZ[10]), ("simulate", NPZ[6])],
+                         ids=lambda x: x if isinstance(x, str) else x[0])
+def test_npz_other_entry_points(project, cli, tmp_path, role, case):
+    name, gen, needles = case
+    if role == "bound_weight":
+        name, gen, needles = "not_bound.npz", _gen_wrong_kind, ["kind bound"]
+    (tmp_path / "in").mkdir()
+    f = tmp_path / "in" / name
+    gen(f)
+    good = tmp_path / "in" / "ss.npz"
+    _savez(good, "statespace", {"A": np.array([[0.5]]), "B": np.array([[1.0]]), "C": np.array([[1.0]]),
+                                    "D": np.array([[0.0]]), "dt": np.array(0.01)})
+    sig = tmp_path / "in" / "sig.csv"
+    sig.write_text("t,u_0\n0,1\n0.01,0\n0.02,1\n")
+    args = {"synthesize": ["synthesize", "{f}"],
+            "simulate": ["simulate", "{f}", "--input", str(sig)],
+            "controller": ["simulate", str(good), "--input", str(sig), "--controller", "{f}"],
+            "bound_weight": ["synthesize", str(good), "--bound", "{f}"]}[role]
+    _check_file_cmd(cli, project, tmp_path, f, args, needles)
+
+
+# --- signal files of simulate / evaluate -------------------------------------------------------------------
+SIGNALS = [
+    ("text_value.csv", "simulate", ["row 3, column 'u_0'", "'x' is not a number"]),
+    ("no_t.csv", "simulate", ["header", "no column 't'"]),
+    ("nan_value.csv", "simulate", ["row 3, column 'u_0'", "not finite"]),
+    ("dup_column.csv", "simulate", ["header", "'u_0' appears twice"]),
+    ("semicolon.csv", "evaluate", ["line 1", "';'"]),
+    ("empty.csv", "evaluate", ["line 1", "empty"]),
+    ("text_time.csv", "evaluate", ["row 3, column 't'", "'later' is not a number"]),
+]
+
+
+@pytest.mark.parametrize("name,cmd,needles", SIGNALS, ids=[f"{c[1]}-{c[0]}" for c in SIGNALS])
+def test_signal_corpus(project, cli, tmp_path, name, cmd, needles):
+    plant = tmp_path / "ss.npz"
+    _savez(plant, "statespace", {"A": np.array([[0.5]]), "B": np.array([[1.0]]), "C": np.array([[1.0]]),
+                                     "D": np.array([[0.0]]), "dt": np.array(0.01)})
+    args = ["simulate", str(plant), "--input", "{f}"] if cmd == "simulate" else ["evaluate", "{f}", "--engage-s",
+                                                                                 "1.5"]
+    _check_file_cmd(cli, project, tmp_path, CORPUS / "signals" / name, args, needles)
+
+
+def test_evaluate_truncated_parquet(project, cli, tmp_path):
+    (tmp_path / "in").mkdir()
+    f = tmp_path / "in" / "ts.parquet"
+    _gen_pq_truncated(f)
+    _check_file_cmd(cli, project, tmp_path, f, ["evaluate", "{f}", "--engage-s", "0.2"], ["Parquet"])
+
+
+# --- campaign TOML (gustcli run --campaign X on a copied project) ------------------------------------------------
+CAMPAIGNS = [
+    ("unknown_top_key.toml", "colour"),
+    ("unknown_campaign_key.toml", "campaign.author"),
+    ("unknown_stage_key.toml", "stages.filter.retries"),
+    ("title_not_string.toml", "campaign.title"),
+    ("params_not_table.toml", "stages.filter.params"),
+    ("foreach_not_array.toml", "stages.source.foreach"),
+    ("doc_not_string.toml", "stages.filter.doc"),
+    ("date_param.toml", "stages.filter.params.when"),
+    ("nan_param.toml", "stages.filter.params.cutoff_hz"),
+    ("invalid_toml.toml", "line 10"),
+    ("uses_os_system.toml", "stages.filter.uses"),
+    ("uses_module_path.toml", "stages.filter.uses"),
+    ("uses_import_dunder.toml", "stages.filter.uses"),
+    ("module_key.toml", "stages.filter.module"),
+    ("cycle.toml", "cycle"),
+    ("self_cycle.toml", "filter -> filter"),
+    ("missing_stage.toml", "stages.filter.inputs.signal"),
+    ("missing_output.toml", "stages.filter.inputs.signal"),
+    ("malformed_reference.toml", "stages.filter.inputs.signal"),
+    ("unknown_registry_stage.toml", "stages.filter.uses"),
+    ("missing_data_file.toml", "stages.load.inputs.table"),
+    ("data_dotdot_passwd.toml", "stages.load.inputs.table"),
+    ("data_absolute.toml", "stages.load.inputs.table"),
+    ("data_inner_dotdot.toml", "stages.load.inputs.table"),
+    ("data_empty.toml", "stages.load.inputs.table"),
+    ("fanout_mismatch.toml", "stages.filter.inputs.signal"),
+    ("duplicate_foreach_rows.toml", "stages.source.foreach"),
+    ("fanout_key_in_params.toml", "stages.filter.foreach[0].freq_hz"),
+    ("reduced_unknown_stage.toml", "reduced.ghost"),
+    ("name_mismatch.toml", "campaign.name"),
+    ("no_stages.toml", "stages"),
+]
+
+
+def _run_bad_campaign(cli, project, tmp_path, toml_path, cmd="run"):
+    dst = project / "pipelines" / "bad.toml"
+    shutil.copy(toml_path, dst)
+    before = _tree(project)
+    r = cli(project, cmd, "--campaign", "bad", cache=tmp_path / "cache")
+    msg = _one_line_error(r, str(dst))
+    assert not (tmp_path / "cache").exists(), "the cache was touched"
+    assert _tree(project) == before
+    return msg
+
+
+@pytest.mark.parametrize("name,place", CAMPAIGNS, ids=[c[0] for c in CAMPAIGNS])
+def test_campaign_corpus(project, cli, tmp_path, name, place):
+    msg = _run_bad_campaign(cli, project, tmp_path, CORPUS / "campaign" / name)
+    assert place in msg, msg
+    if name.startswith("uses_"):
+        assert "unknown stage" in msg  # never imported, only looked up in the registry
+        assert not (project / "pwned").exists()
+    if name.startswith("data_"):
+        assert "data/" in msg
+
+
+def test_campaign_not_utf8(project, cli, tmp_path):
+    p = tmp_path / "x.toml"
+    p.write_bytes(b"\xff\xfe[campaign]\ntitle = 'x'\n")
+    msg = _run_bad_campaign(cli, project, tmp_path, p)
+    assert "UTF-8" in msg
+
+
+def test_status_refuses_bad_campaign_too(project, cli, tmp_path):
+    msg = _run_bad_campaign(cli, project, tmp_path, CORPUS / "campaign" / "cycle.toml", cmd="status")
+    assert "cycle" in msg
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["identify", "{corpus}/identify/text_in_numeric.csv"], "row 3, column 'y_b'"),
+    (["bound", "{tmp}/x.npz"], "not a zip archive"),
+    (["evaluate", "{corpus}/signals/text_time.csv", "--engage-s", "1"], "row 3, column 't'"),
+    (["run", "--campaign", "bad"], "stages.filter.uses"),
+], ids=["identify", "bound", "evaluate", "run"])
+def test_entry_points_in_a_real_process(project, tmp_path, args, needle):
+    """The same contract through ``python -m gustcli.cli`` (exit status and stderr of a real process)."""
+    from tests.conftest import run_cli
+
+    (tmp_path / "x.npz").write_bytes(b"PK-not-really")
+    shutil.copy(CORPUS / "campaign" / "uses_os_system.toml", project / "pipelines" / "bad.toml")
+    argv = [a.replace("{corpus}", str(CORPUS)).replace("{tmp}", str(tmp_path)) for a in args]
+    before = _tree(tmp_path)
+    r = run_cli(project, *argv, cache=tmp_path / "cache")
+    _one_line_error(r, needle)
+    assert _tree(tmp_path) == before
+
+
+@pytest.mark.parametrize("content,needles", [
+    ("t,phi,y_0\n0,1,1\n0.01,abc,2\n0.02,3,3\n", ["row 3, column 'phi'", "'abc' is not a number"]),
+    ("t,phi,y_0\n0,1,1\n0.01,,2\n0.02,3,3\n", ["row 3, column 'phi'", "not finite"]),
+    ("", ["line 1", "empty"]),
+], ids=["text", "empty_cell", "empty_file"])
+def test_identify_sindy_inputs(project, cli, tmp_path, content, needles):
+    (tmp_path / "in").mkdir()
+    f = tmp_path / "in" / "s.csv"
+    f.write_text(content)
+    _check_file_cmd(cli, project, tmp_path, f, ["identify", "--sindy", "--library", "phi,phi*phi", "--target", "y_0",
+                                                "{f}"], needles)
+
+
+def test_unreadable_sibling_campaign_does_not_break_errors(project, cli, tmp_path):
+    """A non-UTF-8 campaign file next to others: listing and unknown-campaign errors still work."""
+    (project / "pipelines" / "junk.toml").write_bytes(b"\xff\xfe\x00garbage")
+    (project / "pipelines" / "list.toml").write_text('campaign = ["not", "a", "table"]\n')
+    r = cli(project, "campaigns")
+    assert r.returncode == 0 and "junk" in r.stdout and "unreadable" in r.stdout, r.stderr
+    msg = _one_line_error(cli(project, "run", "--campaign", "nope", cache=tmp_path / "cache"), "nope", "demo")
+    assert "junk" in msg
+    assert not (tmp_path / "cache").exists()
