@@ -74,6 +74,16 @@ def code_hash(paths):
     return _code_hash_memo[key]
 
 
+def _pid_alive(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
 def default_cache_dir():
     """``$GUSTCLI_CACHE`` or ``.gustcache`` in the working directory."""
     return Path(os.environ.get("GUSTCLI_CACHE") or ".gustcache")
@@ -146,6 +156,28 @@ class Cache:
     def write_record(self, campaign, instance_id, record):
         atomic_write_bytes(self._index_path(campaign, instance_id),
                            json.dumps(record, sort_keys=True).encode())
+
+    def sweep_stale_temporaries(self):
+        """Remove temporary files left by killed writers (their pid, in the name, is gone).
+
+        ``atomic_write_bytes`` names them ``.<final>.<pid>.<random>.tmp``; a live writer's
+        files are never touched, so concurrent runs are safe.  Returns the number removed.
+        """
+        removed = 0
+        for sub in ("objects", "runs", "index"):
+            for p in (self.root / sub).rglob(".*.tmp"):
+                try:
+                    pid = int(p.name.rsplit(".", 3)[-3])
+                except (ValueError, IndexError):
+                    continue
+                if _pid_alive(pid):
+                    continue
+                try:
+                    p.unlink()
+                    removed += 1
+                except OSError:
+                    pass
+        return removed
 
     # locks -------------------------------------------------------------------------
     @contextlib.contextmanager

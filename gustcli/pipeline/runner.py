@@ -172,6 +172,7 @@ def run_campaign(campaign, cache, *, until=None, force=False, executor=None, pro
     from .executors import SerialExecutor
 
     t0 = time.perf_counter()
+    cache.sweep_stale_temporaries()
     executor = executor or SerialExecutor()
     instances = build_graph(campaign, until)
     index = {i.id: i for i in instances}
