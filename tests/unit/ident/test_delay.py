@@ -17,22 +17,12 @@ import scipy.linalg
 import scipy.signal
 from numpy.testing import assert_array_equal
 
+from tests.unit.ident.systems import modal_truth
 from gustcli.errors import IdentificationError, InputError
 from gustcli.ident.delay import estimate_delays, shift_inputs
 
 
-def _truth(seed=1, freqs=(6.0, 23.0), zeta=0.02, dt=1e-3, feedthrough=True):
-    rng = np.random.default_rng(seed)
-    n, m, p = 2 * len(freqs), 3, 3
-    Ac, Bc, Cc = np.zeros((n, n)), np.zeros((n, m)), np.zeros((p, n))
-    for i, f in enumerate(freqs):
-        w = 2 * np.pi * f
-        Ac[2 * i:2 * i + 2, 2 * i:2 * i + 2] = [[0, 1], [-w * w, -2 * zeta * w]]
-        Bc[2 * i + 1] = rng.normal(size=m) * w * w
-        Cc[:, 2 * i] = rng.normal(size=p)
-    D = 0.3 * rng.normal(size=(p, m)) if feedthrough else np.zeros((p, m))
-    M = scipy.linalg.expm(np.block([[Ac, Bc], [np.zeros((m, n + m))]]) * dt)
-    return M[:n, :n], M[:n, n:], Cc, D
+_truth = modal_truth
 
 
 def _data(u, delay, noise, seed, **kw):

@@ -12,6 +12,7 @@ import scipy.linalg
 import scipy.signal
 from numpy.testing import assert_allclose
 
+from tests.unit.ident.systems import modal_truth
 from gustcli.ident.api import identify_run
 from gustcli.ident.delay import shift_inputs
 from gustcli.ident.freqresp import freqresp_ss
@@ -23,18 +24,7 @@ DT = 1e-3
 F_HZ = np.logspace(-1, 2, 120)  # 0.1-100 Hz
 
 
-def _truth(seed=1, freqs=(6.0, 23.0), zeta=0.02):
-    rng = np.random.default_rng(seed)
-    n, m, p = 2 * len(freqs), 3, 3
-    Ac, Bc, Cc = np.zeros((n, n)), np.zeros((n, m)), np.zeros((p, n))
-    for i, f in enumerate(freqs):
-        w = 2 * np.pi * f
-        Ac[2 * i:2 * i + 2, 2 * i:2 * i + 2] = [[0, 1], [-w * w, -2 * zeta * w]]
-        Bc[2 * i + 1] = rng.normal(size=m) * w * w
-        Cc[:, 2 * i] = rng.normal(size=p)
-    D = 0.3 * rng.normal(size=(p, m))
-    M = scipy.linalg.expm(np.block([[Ac, Bc], [np.zeros((m, n + m))]]) * DT)
-    return M[:n, :n], M[:n, n:], Cc, D
+_truth = modal_truth  # feedthrough system, dt = 1 ms
 
 
 def _clean(T=6000, seed=0):
