@@ -99,7 +99,20 @@ class _Progress:
             sys.stderr.write("\n")
 
 
+def _cache_dir_option(f):
+    """``--cache-dir`` after the subcommand too (``gustcli report --campaign X --cache-dir C``)."""
+
+    def remember(ctx, param, value):
+        if value:
+            ctx.find_object(_State).cache_dir = value
+        return value
+
+    return click.option("--cache-dir", "cache_dir_local", type=click.Path(file_okay=False), expose_value=False,
+                        callback=remember, help="Cache directory (same as the global option).")(f)
+
+
 def _run_options(f):
+    f = _cache_dir_option(f)
     f = click.option("--reduced", is_flag=True, help="Use the campaign's [reduced] configuration (fast; used by CI).")(f)
     f = click.option("--scheduler", metavar="ADDRESS", help="Dask scheduler address (with --executor dask); "
                      "a LocalCluster of -j workers when omitted.")(f)
@@ -161,6 +174,7 @@ def run_cmd(state, name, until, force, jobs, executor, scheduler, reduced):
 @click.option("--campaign", "name", required=True, help="Campaign name.")
 @click.option("--json", "as_json", is_flag=True, help="Machine-readable output.")
 @click.option("--reduced", is_flag=True, help="Status of the [reduced] configuration.")
+@_cache_dir_option
 @pass_state
 def status_cmd(state, name, as_json, reduced):
     """Each stage instance: up to date or stale, and why (input, parameter or code changed)."""

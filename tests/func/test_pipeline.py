@@ -214,3 +214,13 @@ def test_metrics_and_metrics_diff(project, cli, tmp_path):
     assert "rms_filtered" in {c["metric"] for c in changed}
     build = json.loads((out / "demo" / "build.json").read_text())
     assert build["changed"] and not build["first_build"]  # the index shows what differs from the last build
+
+
+def test_cache_dir_accepted_after_the_subcommand(project, cli, tmp_path):
+    cache = tmp_path / "late-cache"
+    r = cli(project, "run", "--campaign", "demo", "--until", "source", "--cache-dir", str(cache))
+    assert r.returncode == 0, r.stderr
+    assert len(list(cache.glob("runs/*.json"))) == 3
+    r = cli(project, "status", "--campaign", "demo", "--cache-dir", str(cache), "--json")
+    states = {x["instance"]: x["state"] for x in json.loads(r.stdout)["instances"]}
+    assert states["source[freq_hz=1.0]"] == "up to date" and states["report"] == "stale"
