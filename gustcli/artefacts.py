@@ -466,7 +466,6 @@ def read_timeseries(path, *, max_bytes=2 << 30, min_samples=2):
     -------
     TimeSeriesData
     """
-    import numpy as np
 
     path = Path(path)
     if not path.is_file():

@@ -11,9 +11,10 @@ __all__ = ["STAGES", "ALWAYS_HASHED", "get_stage"]
 
 # Files every stage's code hash includes: the artefact format is part of the output.
 ALWAYS_HASHED = ("artefacts.py", "stages/base.py")
-_SACCON = ("rigs/saccon.py", "stages/saccon.py")
+_SACCON = ("rigs/saccon.py", "stages/saccon.py", "report/campaigns/saccon.py")
 _TDT_M = "gustcli.stages.tdt2025"
-_TDT_RIG = ("stages/tdt2025.py", "rigs/tdt2025.py", "plants/hydraulic_actuator.py", "sim/signals.py")
+_TDT_RIG = ("stages/tdt2025.py", "report/campaigns/tdt2025.py", "rigs/tdt2025.py", "plants/hydraulic_actuator.py",
+            "sim/signals.py")
 _TDT_SYN = ("synth/lqr_feedforward.py", "synth/lqg_multiobjective.py", "synth/hamiltonian.py", "synth/model_reduction.py",
         "estim/kalman.py")
 # Registry entries proposed for gustcli/stages/registry.py (used here if the registry lacks them).
@@ -99,7 +100,8 @@ STAGES = {
                                            "synth/lqg_multiobjective.py", "synth/model_reduction.py"),
                                "Multiplicative output uncertainty l_o and weight w_o (crosswind eqs. 25-27) of the "
                                "Table 2 flight-condition grid and of the reduced design model vs the full-order rig."),
-    "tdt2025.evaluate": StageSpec(_TDT_M, "evaluate", ("metrics",), ("stages/tdt2025.py",),
+    "tdt2025.evaluate": StageSpec(_TDT_M, "evaluate", ("metrics",),
+                                  ("stages/tdt2025.py", "report/campaigns/tdt2025.py"),
                                   "Gather the run metrics; attach the Table 6 and Figs. 17-18 published values.",
                                   context=("published",)),
     "tdt2025.report": StageSpec(_TDT_M, "report", ("html", "metrics", "headline"),

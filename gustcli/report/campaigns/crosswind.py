@@ -1,0 +1,405 @@
+"""Report builder of the ``crosswind`` campaign (Pfeiffer & King, cross-wind gusts, robust H∞ AFC).
+
+Pure functions: the loaded artefacts of the ``crosswind.report`` stage (metrics, the uncertainty
+bound, the loop shapes, the gust time series, the set-points and the steady maps) and the
+campaign's ``[published]`` table in; the report pieces (tables, figures, notes, failed checks and
+the long metrics table) out.  No file access; :mod:`gustcli.stages.crosswind` is the adapter.
+"""
+
+import numpy as np
+
+__all__ = ["build_report"]
+
+
+def _published_column(metrics, published):
+    """Fill the metrics' ``published`` column from ``[published].headline``."""
+    m = metrics.copy()
+    for row in published.get("headline", []):
+        sel = (m["case"] == row["case"]) & (m["metric"] == row["metric"])
+        m.loc[sel, "published"] = float(row["value"])
+    return m
+
+
+def build_report(published, metrics, *, bound, loops, timeseries, setpoints, maps):
+    """Report pieces: Figs. 8a-c, 10, 11, 12 counterparts, Tables 1-3, notes.
+
+    Parameters
+    ----------
+    published : dict
+        The campaign's ``[published]`` table.
+    metrics : pandas.DataFrame
+        Long metrics of the evaluate stage (its ``published`` column is filled from ``published["headline"]``).
+    bound, loops : Arrays-like (indexable by name)
+        Arrays of the bound stage (``freq_hz``, ``sigma_max``, ``sigma_min``, ``l_o``, ``w_abs``, ``nominal``) and
+        of the synthesize stage's loop shapes (``freq_hz``, ``S``, ``KS``, ``T``, ``S11``, ``S22``, inverse weights).
+    timeseries, setpoints, maps : pandas.DataFrame
+        Gust run, set-point table and steady maps of the simulate stage.
+
+    Returns
+    -------
+    dict
+        ``tables``, ``figures``, ``notes``, ``failed`` (list of str) and ``metrics`` (with the published column).
+    """
+    from ...synth.hinf import weight_wo
+    from ..figures import bar_summary, bode_magnitude, sigma_plot, time_history
+    from ..model import Note
+
+    metrics = _published_column(metrics, published)
+    val = {(c, k): v for c, k, v in zip(metrics["case"], metrics["metric"], metrics["value"])}
+    bd, lp = bound, loops
+    ts, sp = timeseries, setpoints
+    f = np.asarray(bd["freq_hz"])
+    nom = int(bd["nominal"])
+    figs = []
+    tsn = ts[ts["t_star"] <= 40.0]
+    figs.append(time_history(tsn["t_star"].to_numpy(), {"c_D": tsn["cD_nat"], "c_S": tsn["cS_nat"],
+                                                        "c_N": tsn["cN_nat"], "beta_w [deg]/100": tsn["beta"] / 100.0,
+                                                        "p't/p_t": tsn["pt"]},
+                             number=1, paper_ref="Fig. 5", xlabel="t* = t u_inf / L [1]",
+                             ylabel="coefficients [1]; beta_w [deg]/100",
+                             caption="Natural-flow gust response of the rig (noise-free): drag delayed, side force "
+                                     "fast, yaw moment overshooting; dotted lines: gust front (t* = 0) and onset of "
+                                     "the cross-wind angle beta_w (t* = 3)",
+                             markers=[(0.0, "gust front"), (3.0, "")]))
+    mp = maps
+    figs.append(time_history(mp[mp["Re"] == 4e5]["cmu"].to_numpy(),
+                             {f"{k} Re={R / 1e5:g}e5": mp[mp["Re"] == R][k].to_numpy() for R in (3e5, 4e5, 6e5)
+                              for k in ("cD", "net_savings")},
+                             number=2, paper_ref="Fig. 6", xlabel="c_mu [1] (symmetric blowing)",
+                             ylabel="c_D [1], net savings dP/P0 [1]",
+                             caption="Steady maps of the rig: drag coefficient and eq. 17 net power savings for "
+                                     "symmetric blowing at beta_w = 0"))
+    figs.append(sigma_plot(f, np.asarray(bd["sigma_max"]), nominal=nom, number=3, paper_ref="Fig. 8a",
+                           caption="Largest singular value of every identified plant model G_p (actuators, "
+                                   "4-state flow model, eq. 24 outputs) and of the nominal model G_n",
+                           quantity="sigma_max(G_p)"))
+    figs.append(sigma_plot(f, np.asarray(bd["sigma_min"]), nominal=nom, number=4, paper_ref="Fig. 8b",
+                           caption="Smallest singular value of the model set and of the nominal model",
+                           quantity="sigma_min(G_p)"))
+    wpap = np.abs([complex(weight_wo()(2j * np.pi * x)) for x in f])
+    figs.append(bode_magnitude(f, {"l_o (eq. 25)": np.asarray(bd["l_o"]), "w_o fitted (eq. 27)": np.asarray(bd["w_abs"])},
+                               {"w_o published (eq. 26)": wpap}, number=5, paper_ref="Fig. 8c", db=False,
+                               caption="Multiplicative output uncertainty l_o of the model set with the fitted "
+                                       "first-order bound w_o and the published eq. 26 bound",
+                               quantity="|l_o|, |w_o|"))
+    fl = np.asarray(lp["freq_hz"])
+    figs.append(bode_magnitude(fl, {"sigma_max(S)": lp["S"][:, 0], "sigma_min(S)": lp["S"][:, -1],
+                                    "|S_11| (y1)": lp["S11"], "|S_22| (y2)": lp["S22"]},
+                               {"1/|w_S|": lp["inv_ws"]}, number=6, paper_ref="Fig. 10a",
+                               caption="Sensitivity S of the nominal discrete H-infinity loop: singular values, the "
+                                       "diagonal entries S_11 (y1, drag) and S_22 (y2) and the inverse weight 1/|w_S| "
+                                       "(eq. 32); the -3 dB crossings are the bandwidths of Table 2",
+                               quantity="|S|, sigma(S)"))
+    figs.append(bode_magnitude(fl, {"sigma_max(KS)": lp["KS"][:, 0], "sigma_min(KS)": lp["KS"][:, -1]},
+                               {"1/|w_u|": lp["inv_wu"]}, number=7, paper_ref="Fig. 10b",
+                               caption="Control effort KS (desired blowing u* per unit output disturbance) with the inverse "
+                                       "weight 1/|w_u| (eq. 33)", quantity="sigma(KS)"))
+    figs.append(bode_magnitude(fl, {"sigma_max(T)": lp["T"][:, 0], "sigma_min(T)": lp["T"][:, -1]},
+                               {"1/|w_T| = 1/|w_o|": lp["inv_wt"]}, number=8, paper_ref="Fig. 10c",
+                               caption="Complementary sensitivity T with the inverse uncertainty bound 1/|w_o| used as W_T "
+                                       "(eq. 34; the fitted w_o of Figure 5)", quantity="sigma(T)"))
+    b = sp["beta"].to_numpy()
+    figs.append(_panels(b, [
+        ("r1 / c_D,nat [1]", {"version 1 (y2 = 0)": (sp["r1_v1"] / sp["cD_nat"], "-"),
+                               "version 2 (y2 = k beta_w)": (sp["r1_v2"] / sp["cD_nat"], "-")}),
+        ("y2 [1]", {"version 1": (sp["y2_v1"], "-"), "version 2": (sp["y2_v2"], "-"),
+                    "natural flow": (sp["y2_nat"], "--")}),
+        ("net savings dP/P0 [1]", {"version 1": (sp["savings_v1"], "-"), "version 2": (sp["savings_v2"], "-")})],
+        number=9, paper_ref="Fig. 11", xlabel="Cross-wind angle beta_w [deg]",
+        caption="Steady set-points over the cross-wind angle: drag set-point r1 of largest net power savings "
+                "relative to the natural-flow c_D (top), the weighted side-force/yaw-moment output y2 (middle) and "
+                "the eq. 17 net power savings at that set-point (bottom); version 1 holds y2 = 0, version 2 holds "
+                "the natural-flow y2 = k beta_w"))
+    t = ts["t_star"].to_numpy()
+    nc = lambda k: {"natural": (ts[f"{k}_nat"], "--"), "controlled": (ts[k], "-")}
+    figs.append(_panels(t, [
+        ("beta_w [deg]", {"beta_w": (ts["beta"], "-")}),
+        ("y1 = c_D [1]", {"natural": (ts["y1_nat"], "--"), "controlled": (ts["y1"], "-"), "r1": (ts["r1"], ":")}),
+        ("y2 [1]", {"natural": (ts["y2_nat"], "--"), "controlled": (ts["y2"], "-"), "r2": (ts["r2"], ":")}),
+        ("c_S [1]", nc("cS")), ("c_N [1]", nc("cN"))],
+        number=10, paper_ref="Fig. 12a,c,e,g", xlabel="t* = t u_inf / L [1]", markers=[(0.0, "gust front")],
+        caption="Cross-wind gust at Re_L = 4e5, natural vs closed-loop AFC: cross-wind angle, drag output y1 with "
+                "its set-point r1 (Fig. 12a), weighted output y2 = w_cS c_S + w_cN c_N with r2 (Fig. 12c), side-force "
+                "(Fig. 12e) and yaw-moment (Fig. 12g) coefficients"))
+    figs.append(_panels(t, [("y_l [m]", nc("y_l")), ("a_l [m/s^2]", nc("a_l")), ("yaw rate [rad/s]", nc("r"))],
+        number=11, paper_ref="Fig. 12b,d,f", xlabel="t* = t u_inf / L [1]", markers=[(0.0, "gust front")],
+        caption="Lateral deviation y_l (Fig. 12b), lateral acceleration a_l (Fig. 12d) and yaw rate (Fig. 12f) "
+                "of the driver-vehicle model at tunnel scale, natural vs controlled"))
+    figs.append(time_history(t, {f"{lab} (u*_{n})": ts[f"u_{n}"] for n, lab in
+                                 (("r", "right, windward"), ("l", "left, leeward"), ("ul", "upper and lower"))},
+                             number=12, paper_ref="Fig. 12i", xlabel="t* = t u_inf / L [1]",
+                             ylabel="u*_a,des = u_a,des / u_inf [1]",
+                             caption="Control input (desired normalised blowing velocities u*_a,des of the three actuators) "
+                                     "through the gust; flat segments at zero are saturation (Table 3)"))
+    cats = ["lateral deviation", "lateral acceleration", "yaw rate"]
+    figs.append(bar_summary(cats, {"peak reduction [%]": [val[("gust", f"peak_{k}_reduction_pct")] for k in
+                                                          ("lateral_deviation", "lateral_acceleration", "yaw_rate")]},
+                            number=13, paper_ref="Fig. 12b,d,f", ylabel="peak reduction [%]",
+                            caption="Reduction of the gust peaks max|y_l|, max|a_l| and max|yaw rate| by closed-loop "
+                                    "AFC, 100 (1 - controlled/natural) (paper: 'significant', no value; Table 3)"))
+    tables = _tables(val, published)
+    notes = [Note(title, text) for title, text in _notes(val)]
+    failed = []
+    if val[("model set", "n_models_stable")] < val[("model set", "n_models")]:
+        failed.append("controller destabilises at least one identified model")
+    if val[("nominal", "robust_stability_max_wt_t")] >= 1.0:
+        failed.append("||W_T T|| >= 1: robust stability not guaranteed by the bound")
+    return {"tables": tables, "figures": figs, "notes": notes, "failed": failed, "metrics": metrics}
+
+
+def _panels(x, panels, *, number, caption, paper_ref, xlabel, markers=(), alt=""):
+    """Stacked axes sharing x, several labelled lines per axes (natural dashed, controlled solid).
+
+    *panels*: list of ``(ylabel with unit, {label: (values, linestyle)})``.
+    """
+    from ..figures import (
+        MAX_POINTS,
+        decimate_minmax,
+        decimation_note,
+        from_matplotlib,
+    )
+    from ..style import (
+        COLORS,
+        MARKER_COLOR,
+        new_figure,
+        plain_text,
+        style_context,
+    )
+
+    x = np.asarray(x, dtype=float)
+    decimated = False
+    with style_context():
+        fig, axes = new_figure((8.4, 0.9 + 1.55 * len(panels)), nrows=len(panels), sharex=True)
+        axes = list(np.atleast_1d(axes))
+        for k, (ax, (ylabel, series)) in enumerate(zip(axes, panels)):
+            for i, (label, (y, ls)) in enumerate(series.items()):
+                tt, yy, dec = decimate_minmax(x, np.asarray(y, dtype=float), MAX_POINTS)
+                decimated |= dec
+                ax.plot(tt, yy, color=COLORS[i % len(COLORS)], ls=ls, lw=0.9 if ls == "-" else 1.1,
+                        label=plain_text(label))
+            ax.set_ylabel(plain_text(ylabel))
+            if len(series) > 1:
+                ax.legend(loc="best", fontsize=7)
+            for xm, lab in markers:
+                ax.axvline(float(xm), color=MARKER_COLOR, ls=":", lw=1.0, zorder=1)
+                if k == 0:
+                    ax.annotate(plain_text(lab), xy=(float(xm), 1.0), xycoords=("data", "axes fraction"),
+                                xytext=(3, -2), textcoords="offset points", ha="left", va="top",
+                                fontsize=7.5, color=MARKER_COLOR)
+        axes[-1].set_xlabel(plain_text(xlabel))
+        if x.size:
+            axes[-1].set_xlim(np.nanmin(x), np.nanmax(x))
+    if decimated:
+        caption = caption.rstrip(".") + ". " + decimation_note(x.size, MAX_POINTS)
+    if not alt:
+        alt = (f"{len(panels)} stacked panels over {xlabel}: "
+               + "; ".join(f"{yl}: {', '.join(map(str, ser))}" for yl, ser in panels) + ".")
+    try:
+        return from_matplotlib(fig, number=number, caption=caption, paper_ref=paper_ref, alt=alt)
+    finally:
+        fig.clear()
+
+
+def _tables(v, published):
+    """Tables 1-3 laid out as the paper's quantities (driver-vehicle loop, controller, gust results)."""
+    import math
+
+    from ...plants.driver import DriverParams
+    from ..model import ReportTable, pair
+
+    g = lambda c, k: v.get((c, k), float("nan"))
+    pub = {(r["case"], r["metric"]): float(r["value"]) for r in published.get("headline", [])}
+    rng = published.get("ranges", {})
+    f_lo, f_hi = rng.get("crossover_hz", [0.3, 0.5])
+    p_lo, p_hi = rng.get("phase_reserve_deg", [30.0, 40.0])
+    f_txt, p_txt = f"{f_lo:g}–{f_hi:g}", f"{p_lo:g}–{p_hi:g}"
+    dp = DriverParams()
+    dv = "driver-vehicle"
+    t1_rows = [
+        ["Table 1 values literally", f_txt, g(dv, "table1_crossover_hz"),
+         p_txt, g(dv, "table1_phase_reserve_deg"), dp.T_P, dp.V_M],
+        ["V_M read as rad/m", f_txt, g(dv, "table1_VM_as_rad_crossover_hz"),
+         p_txt, g(dv, "table1_VM_as_rad_phase_reserve_deg"), dp.T_P, math.degrees(dp.V_M)],
+        ["paper's sign of a21 in eq. 6", f_txt, g(dv, "table1_paper_sign_crossover_hz"),
+         p_txt, g(dv, "table1_paper_sign_phase_reserve_deg"), dp.T_P, dp.V_M],
+        ["re-derived driver (Risse's rule)", f_txt, g(dv, "crossover_hz"),
+         p_txt, g(dv, "phase_reserve_deg"), g(dv, "designed_T_P_s"), g(dv, "designed_V_M_deg_per_m")],
+    ]
+    t1 = ReportTable(
+        number=1, caption="Open loop of driver and vehicle (real scale, 120 km/h; the tunnel-scale loop is 6.29x "
+                          "faster) for four readings of the driver model, against the range the paper requires",
+        columns=["driver variant", "published f_c", "reproduced f_c", "published phi_r", "reproduced phi_r",
+                 "T_P", "V_M"], rows=t1_rows, paper_ref="Table 1, sec. 2.3.2",
+        column_groups=[{"label": "crossover frequency [Hz]", "columns": ["published f_c", "reproduced f_c"]},
+                       {"label": "phase reserve [deg]", "columns": ["published phi_r", "reproduced phi_r"]}],
+        units={"T_P": "s", "V_M": "deg/m"},
+        formats={"reproduced f_c": ".3f", "reproduced phi_r": ".1f", "T_P": ".4g", "V_M": ".4g"},
+        note=(f"Published: the range of sec. 2.3.2, {f_lo:g} Hz < f_c < {f_hi:g} Hz and {p_lo:g} deg < phi_r < "
+              f"{p_hi:g} deg, applies to every row; Table 1 states f_c = {dp.f_c:g} Hz (omega_c = {dp.f_c:g}·2π rad/s) and phi_r = "
+              f"{dp.phi_r:g} deg for T_P = {dp.T_P:g} s and V_M = {dp.V_M:g} deg/m. Every row keeps tau = "
+              f"{dp.tau:g} s and T_I = {dp.T_I:g} s; a negative phase reserve means an unstable closed "
+              "driver-vehicle loop. Units: the first row takes V_M in deg/m as printed (converted to rad/m) and "
+              "C_a in N/rad (Table 1 prints N/m, which would not give a11 the unit 1/s). The second row reads "
+              f"V_M = {dp.V_M:g} rad/m instead (= {math.degrees(dp.V_M):.2f} deg/m, 57.3 times the gain). Sign: "
+              "eq. 6 prints a21 = (C_ar L_r + C_af L_f)/J_z; the physical single-track model has C_ar L_r - "
+              "C_af L_f, used in every row but the third, which takes the printed '+' with Table 1 values "
+              "literally. The last row keeps tau and T_I and chooses T_P and V_M by Risse's rule for 0.35 Hz and "
+              "35 deg on the physical model; it is the driver of the simulations (Figures 11 and 13)."))
+
+    nm, ms, gu = "nominal", "model set", "gust"
+    n_pub = float(published.get("models", {}).get("count", float("nan")))
+    n_rep = g(ms, "n_models")
+    fewer = " (this build identifies fewer operating points)" if n_rep < n_pub else ""
+    row = lambda q, case, metric, unit, paper: [q, pair(pub.get((case, metric)), g(case, metric)), unit, paper]
+    none = "no number given"
+    t2_rows = [
+        row("H-infinity optimum gamma of eq. 35", nm, "hinf_gamma", "1", none),
+        row("proved discrete closed-loop norm of eq. 35", nm, "hinf_closed_loop_norm", "1", none),
+        row("bandwidth of S for y1 (drag)", nm, "bandwidth_y1_hz", "Hz", "sec. 5.1, Fig. 10a"),
+        row("bandwidth of S for y2 (side force/yaw moment)", nm, "bandwidth_y2_hz", "Hz", "sec. 5.1, Fig. 10a"),
+        row("waterbed band |S| > 1, lower edge", nm, "waterbed_lo_hz", "Hz", "sec. 5.1"),
+        row("waterbed band |S| > 1, upper edge", nm, "waterbed_hi_hz", "Hz", "sec. 5.1"),
+        row("||W_T T||_inf (robust stability needs < 1)", nm, "robust_stability_max_wt_t", "1",
+            "no number; 'guarantees robust stability for the entire set of identified models' (sec. 5.1)"),
+        ["identified models", pair(n_pub, n_rep), "", "sec. 4.2" + fewer],
+        ["models with a stable closed loop", pair(n_pub, g(ms, "n_models_stable")), "",
+         "sec. 5.1: all of them" + fewer],
+        row("largest closed-loop spectral radius over the models", ms, "max_closed_loop_spectral_radius", "1",
+            none + " (< 1 means stable)"),
+        row("largest l_o on the grid (to 40 Hz)", ms, "l_o_max", "1",
+            "no number; 'l_o below unity for all frequencies' (Fig. 8c)"),
+        row("uncertainty bound w_o: gain k", ms, "w_o_k", "1", "eq. 26"),
+        row("uncertainty bound w_o: pole f_o1", ms, "w_o_f1_hz", "Hz", "eq. 26"),
+        row("uncertainty bound w_o: zero f_o2", ms, "w_o_f2_hz", "Hz", "eq. 26"),
+        row("smallest |w_o| / l_o on the grid (eq. 27 needs >= 1)", ms, "w_o_min_ratio_to_l_o", "1", "eq. 27"),
+        row("output weight w_cS of eq. 24", dv, "w_cS", "1", none + " (rule in Pfeiffer 2016)"),
+        row("output weight w_cN of eq. 24", dv, "w_cN", "1", none + " (rule in Pfeiffer 2016)"),
+    ]
+    metrics_note = ("Every metric of this build, with its case, unit and published value, is in metrics.csv and "
+                    "metrics.parquet (linked under Provenance, Machine-readable results).")
+    t2 = ReportTable(
+        number=2, caption="Controller and loop shaping: discrete mixed-sensitivity H-infinity synthesis (eqs. 32-35) "
+                          "on the nominal model, checked on every identified model",
+        columns=["quantity", "value", "unit", "paper"], rows=t2_rows, paired=["value"], formats={"value": ".4g"},
+        paper_ref="sec. 5.1, eqs. 24-27, Fig. 10",
+        note=("A dash in the published column: the paper gives no number; the last column says what it states "
+              "instead. Verdicts against tolerances are in the headline table; the notes below say where and why "
+              "the reproduction differs. " + metrics_note))
+
+    nat_ctl = lambda q, key, unit, paper: [q, g(gu, f"peak_{key}_natural"), g(gu, f"peak_{key}_controlled"), unit,
+                                           pair(None, g(gu, f"peak_{key}_reduction_pct")), paper]
+    t3_rows = [
+        ["drag reduction (time average from the gust front)", None, None, "",
+         pair(pub.get((gu, "drag_reduction_pct")), g(gu, "drag_reduction_pct")), "about 15 % (abstract, sec. 7)"],
+        ["net power savings dP/P0 (eq. 17)", None, None, "",
+         pair(pub.get((gu, "net_power_savings_pct")), g(gu, "net_power_savings_pct")), "about 8 % (sec. 7)"],
+        ["jet power of the three actuators (eq. 15)", None, g(gu, "jet_power_pct"), "% of P0", None, none],
+        nat_ctl("peak lateral deviation |y_l|", "lateral_deviation", "m",
+                "'significant reduction' (sec. 6, Fig. 12b), no number"),
+        nat_ctl("peak lateral acceleration |a_l|", "lateral_acceleration", "m/s^2",
+                "'significant reduction' (sec. 6, Fig. 12d), no number"),
+        nat_ctl("peak yaw rate", "yaw_rate", "rad/s", "'significant reduction' (sec. 6, Fig. 12f), no number"),
+        ["control effort, RMS of u* - u*_op", None, g(gu, "control_effort_rms"), "1 (u*)", None,
+         "no number; larger input only during fast changes of beta_w (sec. 6, Fig. 12i)"],
+        ["control effort, largest |u* - u*_op|", None, g(gu, "control_effort_max_abs"), "1 (u*)", None, none],
+        ["largest total momentum coefficient c_mu", None, g(gu, "cmu_max"), "1", None,
+         "no number for the gust; the actuators reach c_mu <= 0.063 (sec. 2.2)"],
+        ["samples with an actuator at zero blowing (saturated)", None, g(gu, "saturated_fraction_pct"), "%", None,
+         "not discussed"],
+        ["peak cross-wind angle of the gust (input)", g(gu, "beta_peak_deg"), g(gu, "beta_peak_deg"), "deg", None,
+         "beta_w about 10 deg (sec. 6)"],
+    ]
+    t3 = ReportTable(
+        number=3, caption="Cross-wind gust at Re_L = 4e5, natural vs closed-loop AFC: drag, power, lateral response "
+                          "of the driver-vehicle model (tunnel scale) and control effort",
+        columns=["quantity", "natural", "controlled", "unit", "AFC effect", "paper"], rows=t3_rows,
+        paired=["AFC effect"], units={"AFC effect": "%"},
+        formats={"natural": ".4g", "controlled": ".4g", "AFC effect": ".4g"}, paper_ref="secs. 6-7, Fig. 12",
+        note=("AFC effect: drag reduction and net power savings are time averages from the gust front (eq. 17 with "
+              "the jet power of all three actuators); for the peaks it is 100 (1 - controlled/natural) of the "
+              "largest absolute value over the run. A dash in the published column: the paper gives no number; "
+              "the last column says what it states instead. " + metrics_note))
+    return [t1, t2, t3]
+
+
+def _notes(v):
+    g = lambda c, k: v.get((c, k), float("nan"))
+    return [
+        ("Where the numbers come from",
+         "Everything here runs on a deterministic surrogate rig (gustcli/rigs/crosswind.py), not on tunnel data. "
+         "Rig inputs from the paper: geometry and slot width, 1 kHz, 7-sample actuator delay, about 20 Hz actuator "
+         "bandwidth, c_D = 0.43 and c_p,b = -0.12 unactuated, 15 % drag reduction at c_mu = 0.02 with the net-power "
+         "optimum there, the qualitative shape of Figs. 5-7, 181 operating points over Re_L 3e5-6e5 and beta_w "
+         "0-10 deg, Table 1. Assumed (not in the text): the side-force/yaw-moment slopes and blowing sensitivities, "
+         "the time constants of the actuation and gust paths, the grid of operating points, the slot lengths "
+         "(full edges), noise levels, air density. The spread of the model family was set so that l_o stays below 1 "
+         "(the paper's Fig. 8c statement) for the rig's exact linearisations; l_o and w_o are therefore not "
+        "independent confirmations of eq. 26. "
+         "The steady-map rows of the headline are rig inputs except the net savings at c_mu = 0.02, which eq. 17 "
+         "predicts from the slot geometry."),
+        ("Uncertainty bound from the identified models",
+         f"l_o is evaluated up to 40 Hz only (bound stage f_max_hz): the flow models' input is the measured jet "
+         "velocity, i.e. the actuator output (first order, 20 Hz), so above about twice the actuator bandwidth the "
+         "identification input has little power and the 4-state models' responses are noise (evaluated to "
+         "Nyquist, l_o of the identified set reaches 10-1000 above 100 Hz, mostly because the nominal model itself "
+         "is poorly determined there). Above 40 Hz w_o is an extrapolation, not a verified bound. "
+         f"On the grid, l_o is {g('model set', 'l_o_dc'):.2f} at low frequency and peaks at "
+         f"{g('model set', 'l_o_max'):.2f} (near 40 Hz); the fitted first-order w_o has k = {g('model set', 'w_o_k'):.2f}, "
+         f"zero {g('model set', 'w_o_f2_hz'):.3g} Hz, pole {g('model set', 'w_o_f1_hz'):.3g} Hz, i.e. it rises with "
+         "frequency where eq. 26 falls (0.95 to 0.81): the rig's spread comes from gain and time-constant changes "
+         "that grow with frequency, while the paper's set spreads most at low frequency. The PRBS clock (2 samples "
+         "per bit) and run length (5 s) are assumptions."),
+        ("Closed-loop bandwidth below the published value",
+         f"The discrete H-infinity optimum has gamma = {g('nominal', 'hinf_gamma'):.3g} (proved: the discrete "
+         f"closed-loop norm is {g('nominal', 'hinf_closed_loop_norm'):.4g}). With gamma > 1 the sensitivity is only "
+         "pushed below gamma/|w_S|; for eq. 32 that guarantees a -3 dB bandwidth of only about 2.6 Hz at gamma = 1 "
+         "(less for larger gamma), and the optimum hugs that bound; "
+         f"the result is {g('nominal', 'bandwidth_y1_hz'):.2f} / {g('nominal', 'bandwidth_y2_hz'):.2f} Hz against "
+         "5.6 / 6.4 Hz published. Below and around crossover |K S| is about the inverse plant gain, so "
+         "|W_U K S| ≈ 0.03/|G|: the rig's plant gains are only "
+         f"{g('nominal', 'plant_dc_sigma_min'):.3f}-{g('nominal', 'plant_dc_sigma_max'):.3f} per unit u* at DC and "
+         "fall further through the actuator and flow lags, so W_U K S and W_S S cannot both stay below 1. "
+         + (("Diagnostic (not the paper's weights): with W_U scaled by "
+             f"{g('diagnostic', 'wu_scale'):.2g}, gamma = {g('diagnostic', 'hinf_gamma_wu_scaled'):.3g} and the bandwidths "
+             f"are {g('diagnostic', 'bandwidth_y1_hz_wu_scaled'):.2f} / {g('diagnostic', 'bandwidth_y2_hz_wu_scaled'):.2f} Hz. ")
+            if np.isfinite(g('diagnostic', 'wu_scale')) else "") +
+         "The rest of the gap is the rig's assumed flow time constants (drag poles near 4 and 15 Hz) on top of the "
+         "7-sample delay. The paper's plant gains and flow time constants are not published. The waterbed band "
+         "(|S| > 1) starts accordingly lower than 8 Hz. Eq. 32 as printed puts |w_S| = 1 at 4 Hz, not at 7 Hz as the "
+         "Skogestad-Postlethwaite form (s/M + w_B)/(s + w_B A) would; an off-pipeline trial with that form did not "
+         "raise the bandwidth on this rig (gamma rose instead)."),
+        ("Driver-vehicle loop: Table 1 does not give the published crossover",
+         f"Taken literally (V_M = 0.4017 deg/m converted to rad, C_a in N/rad, the physical sign of a21), the open "
+         f"loop crosses over at {g('driver-vehicle', 'table1_crossover_hz'):.3f} Hz with a phase reserve of "
+         f"{g('driver-vehicle', 'table1_phase_reserve_deg'):.1f} deg: the closed driver-vehicle loop is unstable. "
+         f"Reading V_M as 0.4017 rad/m gives {g('driver-vehicle', 'table1_VM_as_rad_crossover_hz'):.3f} Hz and "
+         f"{g('driver-vehicle', 'table1_VM_as_rad_phase_reserve_deg'):.1f} deg; eq. 6's printed '+' in a21 gives "
+         f"{g('driver-vehicle', 'table1_paper_sign_crossover_hz'):.3f} Hz and "
+         f"{g('driver-vehicle', 'table1_paper_sign_phase_reserve_deg'):.1f} deg. The phase is the problem: lag "
+         "1/(1+0.7 s), 0.2 s delay and the vehicle's own lag leave about -4 deg at 0.35 Hz for T_P = 0.7244 s. "
+         "Table 1's C_a unit N/m must be N/rad (a11 would not have units 1/s), and eq. 6's a21 must read "
+         "(C_ar L_r - C_af L_f)/J_z, eq. 5's a22 multiplies the yaw rate. Risse's rule applied to this model "
+         f"(keep tau, T_I; choose T_P, V_M for 0.35 Hz and 35 deg) gives T_P = {g('driver-vehicle', 'designed_T_P_s'):.3f} s "
+         f"and V_M = {g('driver-vehicle', 'designed_V_M_deg_per_m'):.2f} deg/m; that driver is used in the "
+         "simulations (scaled to the tunnel with t* and x* kept, mass as L^3)."),
+        ("Output weights of eq. 24",
+         f"w_cS = {g('driver-vehicle', 'w_cS'):.3f}, w_cN = {g('driver-vehicle', 'w_cN'):.3f}: the two responses of "
+         "eq. 14 projected on the phase of G_acS at its peak and normalised to |w_cS| + |w_cN| = 1. The paper "
+         "refers to Pfeiffer (2016) for the exact rule, which is not available."),
+        ("Set-points (Fig. 11)",
+         "Version 1 (y2 held at 0) loses net power savings with the cross-wind angle, to "
+         f"{g('setpoints', 'net_savings_v1_beta_max_pct'):.1f} % at 10 deg, because it needs strongly asymmetric "
+         "(leeward) blowing; version 2 (y2 held at the natural-flow value k beta_w, "
+         f"k = {g('setpoints', 'k_ref_per_deg'):.4f}/deg) keeps {g('setpoints', 'net_savings_v2_beta_max_pct'):.1f} % "
+         "with nearly symmetric blowing, as the paper describes (it gives curves, no numbers)."),
+        ("Gust results",
+         f"Drag reduction {g('gust', 'drag_reduction_pct'):.1f} % and net power savings "
+         f"{g('gust', 'net_power_savings_pct'):.1f} % through the gust (time averages from the gust front, eq. 17 with "
+         f"the jet power of all three actuators, {g('gust', 'jet_power_pct'):.1f} %). Peaks reduced by "
+         f"{g('gust', 'peak_lateral_deviation_reduction_pct'):.0f} % (lateral deviation), "
+         f"{g('gust', 'peak_lateral_acceleration_reduction_pct'):.0f} % (lateral acceleration), "
+         f"{g('gust', 'peak_yaw_rate_reduction_pct'):.0f} % (yaw rate); the paper gives no numbers for these. "
+         f"The blowing of one actuator reaches zero (saturation) in {g('gust', 'saturated_fraction_pct'):.1f} % of the "
+         "samples; there is no anti-windup. "
+         "The model motion does not feed back into the rig's aerodynamics (the tunnel's support system does)."),
+    ]
