@@ -110,3 +110,17 @@ def test_prbs_is_maximum_length_sequence():
     assert set(np.round(np.unique(u), 12)) == {0.8, 1.2}
     assert np.all(u.reshape(-1, 4) == u.reshape(-1, 4)[:, :1])  # held for `clock` samples
     assert_allclose(u, prbs(1000, clock=4, seed=5, amplitude=0.2, offset=1.0), rtol=0, atol=0)
+
+
+def test_shipped_prbs_csv_is_regenerated_byte_for_byte(tmp_path):
+    """data/prbs.csv is the crosswind rig's nominal PRBS run (Re_L = 4e5, beta_w = 0): the generator must
+    reproduce the shipped file exactly (determinism), and it must stay under the 2 MB budget."""
+    from pathlib import Path
+
+    from gustcli.rigs.make_prbs import main
+
+    shipped = Path(__file__).resolve().parents[3] / "data" / "prbs.csv"
+    out = tmp_path / "prbs.csv"
+    main(["--out", str(out)])
+    assert out.read_bytes() == shipped.read_bytes()
+    assert shipped.stat().st_size < 2 * 1024 * 1024
