@@ -276,8 +276,8 @@ def deserialize(path, ext=None):
 def _read_npz(path):
     import numpy as np
 
-    # np.load falls back to pickle.load for anything that is neither a zip nor an .npy file
-    # (refused by allow_pickle=False, but with a misleading message): check the container first.
+    # np.load treats anything that is neither a zip nor an .npy file as a pickle (refused by
+    # allow_pickle=False, but with a misleading message): check the container first.
     if not zipfile.is_zipfile(path):
         raise ArtefactError("not a zip archive; expected an NPZ file (a zip of .npy members)", path=path)
     try:
