@@ -22,6 +22,7 @@ from scipy.signal import lfilter, ss2tf
 
 __all__ = [
     "hydraulic_actuator",
+    "zoh_parts",
     "c2d_input_delay",
     "simulate_actuator",
     "actuator_step",
@@ -74,7 +75,7 @@ def hydraulic_actuator(K, zeta, wn, tau, *, pade_order=0, name="AIL"):
                       outputs=[name, f"{name}_rate", f"{name}_acc"], states=states)
 
 
-def _zoh_parts(A, B, h):
+def zoh_parts(A, B, h):
     """``(expm(A h), int_0^h expm(A s) ds B)`` via one augmented exponential."""
     n, m = B.shape
     M = np.zeros((n + m, n + m))
@@ -120,17 +121,17 @@ def c2d_input_delay(A, B, dt, tau):
     d = np.floor(steps + 1e-12).astype(int)
     frac = np.clip(steps - d, 0.0, None)
     frac[frac < 1e-9] = 0.0
-    Phi, _ = _zoh_parts(A, B[:, :1], dt)
+    Phi, _ = zoh_parts(A, B[:, :1], dt)
     G0 = np.zeros_like(B)
     G1 = np.zeros_like(B)
     for j in range(m):
         eps = frac[j] * dt
         b = B[:, j:j + 1]
-        _, g_late = _zoh_parts(A, b, dt - eps)            # int_0^{T-eps} e^{As} ds b
+        _, g_late = zoh_parts(A, b, dt - eps)            # int_0^{T-eps} e^{As} ds b
         G0[:, j] = g_late[:, 0]
         if eps > 0.0:
-            E_rem, _ = _zoh_parts(A, b, dt - eps)
-            _, g_early = _zoh_parts(A, b, eps)
+            E_rem, _ = zoh_parts(A, b, dt - eps)
+            _, g_early = zoh_parts(A, b, eps)
             G1[:, j] = (E_rem @ g_early)[:, 0]
     return Phi, G0, G1, d, frac
 

@@ -25,7 +25,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
 
 __all__ = [
     "DiscreteController",
@@ -75,12 +74,9 @@ def discretize_lti(A, B, dt):
     Phi : ndarray, shape (n, n)
     Gamma : ndarray, shape (n, m)
     """
-    n, m = B.shape
-    M = np.zeros((n + m, n + m))
-    M[:n, :n] = A
-    M[:n, n:] = B
-    E = sla.expm(M * dt)
-    return E[:n, :n], E[:n, n:]
+    from ..plants.hydraulic_actuator import zoh_parts
+
+    return zoh_parts(A, B, dt)
 
 
 def discretize_controller(ctrl, dt, cmd_filter=None):
