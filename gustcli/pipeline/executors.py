@@ -1,8 +1,12 @@
 """Run stage instances: in-process, in a local process pool, or on Dask.
 
-All three call :func:`execute_instance` on the same task dictionary, so they
+All three compute with :func:`_compute` on the same task dictionary, so they
 produce the same bytes.  A task is plain data (picklable, JSON-able): cache
-directory, key, stage name, parameters, resolved inputs and context.
+directory, key, stage name, parameters, resolved inputs and context.  The serial
+and process executors read and write the cache where they run
+(:func:`execute_instance`); on Dask only the client does — workers get the input
+bytes with the task and send outputs and manifest back (:func:`compute_remote`),
+so a cluster needs no shared file system.
 """
 
 import importlib
@@ -14,8 +18,8 @@ from pathlib import Path
 
 from ..errors import GustError, StageError
 
-__all__ = ["execute_instance", "SerialExecutor", "ProcessExecutor", "DaskExecutor", "make_executor",
-           "stage_running"]
+__all__ = ["execute_instance", "compute_remote", "SerialExecutor", "ProcessExecutor", "DaskExecutor",
+           "make_executor", "stage_running", "package_code_hash", "worker_identity"]
 
 _stage_threads = []
 
@@ -43,66 +47,91 @@ def _load_inputs(cache, task):
     return loaded
 
 
-def execute_instance(task):
-    """Compute one instance (or reuse a concurrent run's result) and return its manifest.
+def _compute(task, inputs):
+    """Run the stage of ``task`` on loaded ``inputs``: ``(manifest without seal, {output name: bytes})``.
 
-    Holds the key's lock while computing; writes every output object, then the
-    manifest, each atomically — the manifest last, so a killed run leaves no
-    manifest and the next run recomputes.
+    Touches no cache: the serial and process executors store the result themselves (:func:`_store`), the Dask
+    executor ships it back to the client, which stores it.  Both serialise with :func:`gustcli.artefacts.serialize`,
+    so every executor writes the same bytes.
     """
+    from .. import __version__
     from ..artefacts import serialize, sha256_bytes
     from ..stages.base import StageContext
     from ..stages.registry import get_stage
+
+    spec = get_stage(task["uses"])
+    fn = getattr(importlib.import_module(spec.module), spec.function)
+    ctx = StageContext(campaign=task["campaign"], published=task["published"], doc=task["doc"],
+                       row=task["row"], instance_id=task["instance_id"], key=task["key"],
+                       manifests=task.get("manifests", []), registry_docs=task.get("registry_docs", {}))
+    started = datetime.now(timezone.utc)
+    t0 = time.perf_counter()
+    try:
+        result = fn(dict(task["params"]), inputs, ctx)
+    except GustError:
+        raise
+    except Exception as exc:  # a bug in a stage: keep the traceback, name the instance
+        raise StageError(f"stage {task['instance_id']} ({task['uses']}) failed: "
+                         f"{type(exc).__name__}: {exc}") from exc
+    wall = time.perf_counter() - t0
+    if not isinstance(result, dict) or set(result) != set(spec.outputs):
+        got = sorted(result) if isinstance(result, dict) else type(result).__name__
+        raise StageError(f"stage {task['uses']} returned {got}; expected outputs {list(spec.outputs)}")
+    outputs, blobs = {}, {}
+    for name in spec.outputs:
+        data, ext = serialize(result[name])
+        blobs[name] = data
+        outputs[name] = {"sha256": sha256_bytes(data), "ext": ext, "bytes": len(data)}
+    man = {
+        "key": task["key"], "instance": task["instance_id"], "stage": task["stage"], "uses": task["uses"],
+        "params": task["params"], "row": task["row"], "code": task["code"],
+        "inputs": {n: (s.get("sha256") if s["kind"] != "all" else [i["sha256"] for i in s["items"]])
+                   for n, s in task["inputs"].items()},
+        "data_files": {n: {"rel": s["rel"], "sha256": s["sha256"]} for n, s in task["inputs"].items()
+                       if s["kind"] == "data"},
+        "outputs": outputs, "wall_s": round(wall, 4), "started": started.isoformat(timespec="seconds"),
+        "host": socket.gethostname(), "pid": os.getpid(), "version": __version__,
+    }
+    return man, blobs
+
+
+def _reusable(cache, task):
+    """The intact manifest of ``task``'s key (a concurrent run computed it), unless ``force``; else None."""
+    from ..stages.registry import get_stage
+
+    if task.get("force"):
+        return None
+    man = cache.load_manifest(task["key"], outputs=get_stage(task["uses"]).outputs)
+    if man is not None:
+        man["reused"] = True
+    return man
+
+
+def _store(cache, man, blobs):
+    """Write every output object, then the manifest (sealed), each atomically — the manifest last, so a run
+    killed in between leaves no manifest and the next run recomputes."""
+    for name, o in man["outputs"].items():
+        cache.put_object(blobs[name], o["sha256"], o["ext"])
+    man = cache.write_manifest(man)
+    man["reused"] = False
+    return man
+
+
+def execute_instance(task):
+    """Compute one instance in this process (or reuse a concurrent run's result) and return its manifest.
+
+    Used by the serial and process-pool executors, which share the client's file system.  Holds the key's lock
+    while computing, so a concurrent run of the same instance waits and then reuses this one's result.
+    """
     from .cache import Cache
 
     cache = Cache(task["cache_dir"])
-    key = task["key"]
-    spec = get_stage(task["uses"])
-    with cache.lock(key, task["instance_id"]):
-        if not task.get("force"):
-            man = cache.load_manifest(key, outputs=spec.outputs)
-            if man is not None:
-                man["reused"] = True
-                return man
-        fn = getattr(importlib.import_module(spec.module), spec.function)
-        inputs = _load_inputs(cache, task)
-        ctx = StageContext(campaign=task["campaign"], published=task["published"], doc=task["doc"],
-                           row=task["row"], instance_id=task["instance_id"], key=key,
-                           manifests=task.get("manifests", []), registry_docs=task.get("registry_docs", {}))
-        started = datetime.now(timezone.utc)
-        t0 = time.perf_counter()
-        try:
-            result = fn(dict(task["params"]), inputs, ctx)
-        except GustError:
-            raise
-        except Exception as exc:  # a bug in a stage: keep the traceback, name the instance
-            raise StageError(f"stage {task['instance_id']} ({task['uses']}) failed: "
-                             f"{type(exc).__name__}: {exc}") from exc
-        wall = time.perf_counter() - t0
-        if not isinstance(result, dict) or set(result) != set(spec.outputs):
-            got = sorted(result) if isinstance(result, dict) else type(result).__name__
-            raise StageError(f"stage {task['uses']} returned {got}; expected outputs {list(spec.outputs)}")
-        outputs = {}
-        for name in spec.outputs:
-            data, ext = serialize(result[name])
-            sha = sha256_bytes(data)
-            cache.put_object(data, sha, ext)
-            outputs[name] = {"sha256": sha, "ext": ext, "bytes": len(data)}
-        from .. import __version__
-
-        man = {
-            "key": key, "instance": task["instance_id"], "stage": task["stage"], "uses": task["uses"],
-            "params": task["params"], "row": task["row"], "code": task["code"],
-            "inputs": {n: (s.get("sha256") if s["kind"] != "all" else [i["sha256"] for i in s["items"]])
-                       for n, s in task["inputs"].items()},
-            "data_files": {n: {"rel": s["rel"], "sha256": s["sha256"]} for n, s in task["inputs"].items()
-                           if s["kind"] == "data"},
-            "outputs": outputs, "wall_s": round(wall, 4), "started": started.isoformat(timespec="seconds"),
-            "host": socket.gethostname(), "pid": os.getpid(), "version": __version__,
-        }
-        man = cache.write_manifest(man)
-        man["reused"] = False
-        return man
+    with cache.lock(task["key"], task["instance_id"]):
+        man = _reusable(cache, task)
+        if man is not None:
+            return man
+        man, blobs = _compute(task, _load_inputs(cache, task))
+        return _store(cache, man, blobs)
 
 
 class SerialExecutor:
@@ -219,11 +248,158 @@ def _connect(Client, address, timeout_s=None):
                      where="--scheduler")
 
 
+# --- Dask: workers see no file of the client ------------------------------------------------------------------
+#: Input objects up to this size travel inside the task; larger ones are scattered once per run and shared.
+INLINE_MAX_BYTES = 256 << 10
+#: Client-side memory bound of the scattered inputs kept for reuse by later tasks (an evicted one is re-sent).
+SCATTER_MEMO_BYTES = 1 << 30
+
+
+def package_code_hash():
+    """SHA-256 over every source file of the installed gustcli package (``*.py`` and the resource folders).
+
+    Two processes with the same hash compute the same stage code hashes, hence the same cache keys.
+    """
+    from .closure import PACKAGE_DIR, RESOURCE_DIRS, closure_hash
+
+    files = [p.relative_to(PACKAGE_DIR).as_posix() for p in PACKAGE_DIR.rglob("*")
+             if p.is_file() and "__pycache__" not in p.parts
+             and (p.suffix == ".py" or any(r in p.relative_to(PACKAGE_DIR).parts[:-1] for r in RESOURCE_DIRS))]
+    return closure_hash(files)
+
+
+def worker_identity():
+    """What a Dask worker must share with the client: gustcli's version and code hash (and, for the
+    record, the numerical stack's versions)."""
+    import sys
+
+    from .. import __version__
+
+    ident = {"version": __version__, "code": package_code_hash(), "python": sys.version.split()[0]}
+    for mod in ("numpy", "scipy", "pandas", "pyarrow"):
+        try:
+            ident[mod] = importlib.import_module(mod).__version__
+        except ImportError:
+            ident[mod] = None
+    return ident
+
+
+def _worker_address():
+    try:
+        from distributed import get_worker
+
+        return get_worker().address
+    except (ImportError, ValueError):
+        return socket.gethostname()
+
+
+def _check_stage_code(task):
+    """Refuse (exit 2) a task whose stage code differs here: its outputs would be cached under a wrong key."""
+    from ..errors import InputError
+    from .runner import _stage_code
+
+    mine = _stage_code(task["uses"])
+    if mine != task["code"]:
+        from .. import __version__
+
+        raise InputError(f"Dask worker {_worker_address()} runs other code for stage {task['uses']} (code hash "
+                         f"{mine[:12]}, gustcli {__version__}) than the client ({task['code'][:12]}); expected the "
+                         "same gustcli on every worker: install the client's version there and restart the worker",
+                         where="--scheduler")
+
+
+def _remap_paths(exc, renames):
+    """Name the client's files, not the worker's private copies, in an error raised by a stage."""
+    def fix(v):
+        if isinstance(v, str):
+            for local, orig in renames.items():
+                v = v.replace(local, orig)
+        return v
+
+    exc.args = tuple(fix(a) for a in exc.args)
+    if isinstance(getattr(exc, "path", None), str):
+        exc.path = fix(exc.path)
+
+
+def _check_bytes(data, sha, what):
+    from ..artefacts import sha256_bytes
+
+    if not isinstance(data, bytes) or sha256_bytes(data) != sha:
+        raise GustError(f"{what} arrived damaged on Dask worker {_worker_address()} (its SHA-256 is not "
+                        f"{sha[:12]}); nothing was written")
+
+
+def compute_remote(task, shipped):
+    """Dask worker side: compute ``task`` from ``shipped`` bytes; return the manifest body and output bytes.
+
+    ``shipped`` is ``{"objects": {"SHA.EXT": bytes}, "data": {input name: bytes}}``: every cache object and data
+    file the instance reads, sent by the client.  They are written to a private temporary folder (the stage and
+    the artefact readers take paths; a data file keeps its file name, which some stages record), checked
+    against their hashes, loaded exactly as :func:`execute_instance` loads them, and removed afterwards.
+    Nothing of the client's cache or project is opened, and nothing is written there: the client stores the
+    result (:meth:`DaskExecutor.wait_any`).
+    """
+    import tempfile
+
+    from .cache import Cache
+
+    _check_stage_code(task)
+    with tempfile.TemporaryDirectory(prefix="gustcli-task-") as tmp:
+        local = Cache(tmp)
+        for name, data in shipped["objects"].items():
+            sha, ext = name.split(".", 1)
+            _check_bytes(data, sha, f"cache object {name}")
+            p = local.object_path(sha, ext)
+            p.parent.mkdir(parents=True, exist_ok=True)
+            p.write_bytes(data)
+        inputs, renames = {}, {}
+        for k, (name, spec) in enumerate(sorted(task["inputs"].items())):
+            if spec["kind"] != "data":
+                inputs[name] = spec
+                continue
+            data = shipped["data"][name]
+            _check_bytes(data, spec["sha256"], f"data file {spec['rel']}")
+            p = Path(tmp, "data", str(k), Path(spec["path"]).name)
+            p.parent.mkdir(parents=True)
+            p.write_bytes(data)
+            renames[str(p)] = spec["path"]
+            inputs[name] = dict(spec, path=str(p))
+        here = dict(task, inputs=inputs)
+        try:
+            man, blobs = _compute(here, _load_inputs(local, here))
+        except GustError as exc:
+            _remap_paths(exc, renames)
+            raise
+    return {"manifest": man, "objects": blobs}
+
+
+class _RemoteTask:
+    """One instance on Dask: its task, its Dask future, then (after :meth:`DaskExecutor.wait_any`) its manifest."""
+
+    def __init__(self, task, future):
+        self.task, self.future = task, future
+        self._manifest, self._error = None, None
+
+    def result(self):
+        if self._error is not None:
+            raise self._error
+        return self._manifest
+
+    def cancel(self):
+        if self.future is not None:
+            self.future.cancel()
+
+
 class DaskExecutor:
     """Dask distributed: an existing scheduler (``--scheduler``) or a LocalCluster of ``jobs`` workers.
 
-    Tasks are retried once if a worker dies; a task that still fails raises,
-    so no instance goes silently missing.
+    The client is the only process that touches the cache and the project's ``data/``: it reads each input
+    object and data file, ships the bytes with the task (scattered once and shared when large), and writes the
+    outputs and the manifest that come back — so workers need no shared file system, only the same gustcli
+    (checked on connecting and again by every task, because cache keys hash the code).  The key's lock is taken
+    only while the client stores the result; if a concurrent run stored the same key meanwhile, its manifest is
+    reused (the bytes are the same: content addressing).  Tasks are retried once if a worker dies; a task that
+    still fails raises, so no instance goes silently missing.
     """
 
     name = "dask"
@@ -236,30 +412,150 @@ class DaskExecutor:
 
             raise InputError("--executor dask needs the optional extra: pip install 'gustcli[dask]'") from exc
         import logging
+        from collections import OrderedDict
 
         self.jobs = jobs
         self.cluster = None
+        self._caches = {}
+        self._scattered, self._scattered_bytes = OrderedDict(), 0
         if not verbose:  # worker and connection logs would break the one-line rule of errors
             logging.getLogger("distributed").setLevel(logging.CRITICAL)
         if scheduler:
             self.client = _connect(Client, scheduler)
+            try:
+                self._check_workers(scheduler)
+            except BaseException:
+                self.client.close()
+                raise
         else:
             self.cluster = LocalCluster(n_workers=max(jobs, 1), threads_per_worker=1, processes=True,
                                         dashboard_address=None,
                                         silence_logs=logging.WARNING if verbose else logging.CRITICAL)
             self.client = Client(self.cluster)
 
-    def submit(self, task):
-        return self.client.submit(execute_instance, task, key=f"gust-{task['key'][:16]}-{time.time_ns()}",
-                                  pure=False, retries=1)
+    def _check_workers(self, scheduler):
+        """Exit 2 unless the scheduler has a worker and every worker runs this client's gustcli."""
+        from ..errors import InputError
 
-    def wait_any(self, futures):
+        timeout_s = _connect_timeout()
+        try:
+            self.client.wait_for_workers(1, timeout=timeout_s)
+        except Exception as exc:  # noqa: BLE001 — distributed raises TimeoutError (of asyncio or builtins)
+            raise InputError(f"the Dask scheduler {scheduler!r} has no worker after {timeout_s:.0f} s "
+                             f"({type(exc).__name__}); expected at least one `dask worker {scheduler}`",
+                             where="--scheduler") from None
+        mine = worker_identity()
+        theirs = self.client.run(worker_identity, on_error="return")
+        for addr, ident in sorted(theirs.items()):
+            if isinstance(ident, BaseException):
+                why = f"{type(ident).__name__}: {ident}"
+                raise InputError(f"Dask worker {addr} cannot run gustcli ({why}); expected gustcli {mine['version']} "
+                                 "installed on every worker", where="--scheduler")
+            if (ident.get("version"), ident.get("code")) != (mine["version"], mine["code"]):
+                raise InputError(f"Dask worker {addr} runs gustcli {ident.get('version')} (code "
+                                 f"{str(ident.get('code'))[:12]}), this client gustcli {mine['version']} (code "
+                                 f"{mine['code'][:12]}); expected the same gustcli on every worker (cache keys hash "
+                                 "the code): install the client's version there and restart the worker",
+                                 where="--scheduler")
+
+    def _cache(self, root):
+        from .cache import Cache
+
+        if root not in self._caches:
+            self._caches[root] = Cache(root)
+        return self._caches[root]
+
+    def _ship(self, sha, ext, data):
+        """``data`` itself if small, else a Dask future of it, scattered once and reused while memory allows."""
+        if len(data) <= INLINE_MAX_BYTES:
+            return data
+        name = f"{sha}.{ext}"
+        if name not in self._scattered:
+            self._scattered[name] = (self.client.scatter(data, hash=False), len(data))
+            self._scattered_bytes += len(data)
+            while self._scattered_bytes > SCATTER_MEMO_BYTES and len(self._scattered) > 1:
+                _, (_, size) = self._scattered.popitem(last=False)  # a task still holding it keeps it on Dask
+                self._scattered_bytes -= size
+        self._scattered.move_to_end(name)
+        return self._scattered[name][0]
+
+    def _inputs_of(self, task):
+        """Every object and data file ``task`` reads, read here (the client) and checked against its hash."""
+        from ..artefacts import sha256_bytes
+        from ..errors import InputError
+
+        cache = self._cache(task["cache_dir"])
+        objects, data = {}, {}
+        for name, spec in task["inputs"].items():
+            if spec["kind"] == "data":
+                p = Path(spec["path"])
+                try:
+                    raw = p.read_bytes()
+                except OSError as exc:
+                    raise InputError(f"cannot read data file ({exc.strerror or exc}); expected a readable file",
+                                     path=p) from None
+                if sha256_bytes(raw) != spec["sha256"]:
+                    raise InputError("changed while the build ran; expected it unchanged until the build ends "
+                                     "(run again)", path=p)
+                data[name] = self._ship(spec["sha256"], "data", raw)
+                continue
+            for it in ([spec] if spec["kind"] == "one" else spec["items"]):
+                key = f"{it['sha256']}.{it['ext']}"
+                if key in objects:
+                    continue
+                p = cache.object_path(it["sha256"], it["ext"])
+                raw = p.read_bytes()
+                if sha256_bytes(raw) != it["sha256"]:
+                    raise GustError(f"cache object {key[:12]} ({p}) changed while the build ran; run again")
+                objects[key] = self._ship(it["sha256"], it["ext"], raw)
+        return {"objects": objects, "data": data}
+
+    def submit(self, task):
+        shipped = self._inputs_of(task)
+        remote = {k: v for k, v in task.items() if k != "cache_dir"}  # the worker has no business there
+        key = f"gust-{task['uses']}-{task['key'][:12]}-{time.time_ns()}"
+        return _RemoteTask(task, self.client.submit(compute_remote, remote, shipped, key=key, pure=False,
+                                                    retries=1))
+
+    def _finish(self, handle):
+        """Store a finished task's outputs and manifest in the client's cache (under the key's lock)."""
+        from ..artefacts import sha256_bytes
+        from ..stages.registry import get_stage
+
+        task = handle.task
+        out = handle.future.result()  # re-raises the worker's error
+        handle.future = None  # the worker's copy can go
+        man, blobs = out["manifest"], out["objects"]
+        outputs = get_stage(task["uses"]).outputs
+        if man.get("key") != task["key"] or set(man.get("outputs", {})) != set(outputs):
+            raise StageError(f"Dask worker returned a result for {man.get('instance')!r} that does not match "
+                             f"{task['instance_id']} (key {task['key'][:12]}, outputs {list(outputs)})")
+        for name, o in man["outputs"].items():
+            if sha256_bytes(blobs[name]) != o["sha256"] or len(blobs[name]) != o["bytes"]:
+                raise GustError(f"output {name!r} of {task['instance_id']} arrived damaged from its Dask worker; "
+                                "nothing was written")
+        cache = self._cache(task["cache_dir"])
+        with cache.lock(task["key"], task["instance_id"]):
+            reused = _reusable(cache, task)
+            return reused if reused is not None else _store(cache, man, blobs)
+
+    def wait_any(self, handles):
         from distributed import wait
 
-        done, _ = wait(list(futures), return_when="FIRST_COMPLETED")
-        return list(done)
+        by_future = {h.future: h for h in handles}
+        done, _ = wait(list(by_future), return_when="FIRST_COMPLETED")
+        finished = []
+        for fut in done:
+            h = by_future[fut]
+            try:
+                h._manifest = self._finish(h)
+            except Exception as exc:  # noqa: BLE001 — delivered by h.result(), as a future would
+                h._error = exc
+            finished.append(h)
+        return finished
 
     def close(self):
+        self._scattered.clear()
         self.client.close()
         if self.cluster is not None:
             self.cluster.close()
