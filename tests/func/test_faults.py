@@ -230,9 +230,8 @@ def test_dask_worker_killed_mid_sweep(tmp_path):
     deadline = time.time() + 60
     killed = None
     while time.time() < deadline and th.is_alive():
-        locks = {p.stem for p in cache_dir.glob("locks/*.lock")}
-        done = {p.stem for p in cache_dir.glob("runs/*.json")}
-        if len(done) >= 3 and locks - done:  # sources done, a slow instance is computing
+        busy = [k for keys in ex.client.processing().values() for k in keys]
+        if any(str(k).startswith("gust-toy.sleep-") for k in busy):  # a slow instance is on a worker
             time.sleep(0.5)
             killed = next(iter(pids.values()))
             os.kill(killed, signal.SIGKILL)
