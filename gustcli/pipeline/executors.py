@@ -249,8 +249,10 @@ def _connect(Client, address, timeout_s=None):
 
 
 # --- Dask: workers see no file of the client ------------------------------------------------------------------
-#: Input objects up to this size travel inside the task; larger ones are scattered once per run and shared.
+#: Input objects up to this size travel inside the task, up to INLINE_TASK_BYTES per task; the others are
+#: scattered to the cluster once per run and shared by every task that reads them.
 INLINE_MAX_BYTES = 256 << 10
+INLINE_TASK_BYTES = 1 << 20
 #: Client-side memory bound of the scattered inputs kept for reuse by later tasks (an evicted one is re-sent).
 SCATTER_MEMO_BYTES = 1 << 30
 
@@ -465,11 +467,20 @@ class DaskExecutor:
             self._caches[root] = Cache(root)
         return self._caches[root]
 
-    def _ship(self, sha, ext, data):
-        """``data`` itself if small, else a Dask future of it, scattered once and reused while memory allows."""
-        if len(data) <= INLINE_MAX_BYTES:
-            return data
+    def _memo(self, name):
+        """The future of an input already scattered under ``name`` ("SHA.EXT"), or None."""
+        if name not in self._scattered:
+            return None
+        self._scattered.move_to_end(name)
+        return self._scattered[name][0]
+
+    def _ship(self, sha, ext, data, budget):
+        """``data`` itself if small and the task's inline ``budget`` (a one-item list of bytes left) allows,
+        else a Dask future of it, scattered once and reused while memory allows."""
         name = f"{sha}.{ext}"
+        if name not in self._scattered and len(data) <= min(INLINE_MAX_BYTES, budget[0]):
+            budget[0] -= len(data)
+            return data
         if name not in self._scattered:
             self._scattered[name] = (self.client.scatter(data, hash=False), len(data))
             self._scattered_bytes += len(data)
@@ -485,9 +496,12 @@ class DaskExecutor:
         from ..errors import InputError
 
         cache = self._cache(task["cache_dir"])
-        objects, data = {}, {}
+        objects, data, budget = {}, {}, [INLINE_TASK_BYTES]
         for name, spec in task["inputs"].items():
             if spec["kind"] == "data":
+                if self._memo(f"{spec['sha256']}.data") is not None:
+                    data[name] = self._memo(f"{spec['sha256']}.data")
+                    continue
                 p = Path(spec["path"])
                 try:
                     raw = p.read_bytes()
@@ -497,17 +511,20 @@ class DaskExecutor:
                 if sha256_bytes(raw) != spec["sha256"]:
                     raise InputError("changed while the build ran; expected it unchanged until the build ends "
                                      "(run again)", path=p)
-                data[name] = self._ship(spec["sha256"], "data", raw)
+                data[name] = self._ship(spec["sha256"], "data", raw, budget)
                 continue
             for it in ([spec] if spec["kind"] == "one" else spec["items"]):
                 key = f"{it['sha256']}.{it['ext']}"
                 if key in objects:
                     continue
+                if self._memo(key) is not None:  # already on the cluster: not read again
+                    objects[key] = self._memo(key)
+                    continue
                 p = cache.object_path(it["sha256"], it["ext"])
                 raw = p.read_bytes()
                 if sha256_bytes(raw) != it["sha256"]:
                     raise GustError(f"cache object {key[:12]} ({p}) changed while the build ran; run again")
-                objects[key] = self._ship(it["sha256"], it["ext"], raw)
+                objects[key] = self._ship(it["sha256"], it["ext"], raw, budget)
         return {"objects": objects, "data": data}
 
     def submit(self, task):
