@@ -430,8 +430,10 @@ class DaskExecutor:
                 self.client.close()
                 raise
         else:
+            # no dashboard; the scheduler's HTTP routes on a free loopback port, not 8787 (busy if another
+            # cluster runs on this host, which made distributed print a warning)
             self.cluster = LocalCluster(n_workers=max(jobs, 1), threads_per_worker=1, processes=True,
-                                        dashboard_address=None,
+                                        dashboard_address=None, scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
                                         silence_logs=logging.WARNING if verbose else logging.CRITICAL)
             self.client = Client(self.cluster)
 
