@@ -53,7 +53,7 @@ STAGES = {
             Param("hamiltonian", "table", None, doc="Hamiltonian + LQI parameters (synth/hamiltonian.py HAMILTONIAN_DEFAULTS keys)."),
             Param("lqg", "table", None, doc="Multi-objective LQG parameters (synth/lqg_multiobjective.py LQG_DEFAULTS keys)."),
             Param("scheme", "str", 'eskf', choices=("eskf", "snf1", "snf2", "ekf"), doc="Estimation scheme: extended-state KF or sniffer estimate 1 / 2 (NASA), sniffer EKF (Boeing)."),
-            Param("weight_rule", "table", None, doc="One weight rule for every NASA row: gain_margin, r_grid (LQG R), q_e_grid (Hamiltonian q_e); most aggressive grid weight keeping the gain margin at Mach 0.55 / 110 psf."),
+            Param("weight_rule", "table", None, doc="One weight rule for every NASA row: gain_margin, r_grid (LQG R), q_e_grid (Hamiltonian q_e); most aggressive grid weight keeping the gain margin at Mach 0.55 / 110 psf; common_to_schemes (bool): one R per LQG controller and frequency, the least aggressive of the per-scheme picks."),
         ),
     ),
     "tdt2025.simulate": StageSpec(
@@ -97,6 +97,7 @@ STAGES = {
             Param("fs_hz", "float", 1000.0, unit='Hz', range=(100.0, 10000.0), doc="Sample rate of the discretised models."),
             Param("n_keep_modes", "int", 5, range=(1, 12), doc="Structural modes kept by the reduced design model."),
             Param("order", "int", 1, range=(1, 4), doc="Order of the fitted weight w_o (eq. 26)."),
+            Param("reduction_order", "int", 2, range=(1, 4), doc="Order of the weight bounding the design-model gap (first order cannot follow its four-decade rise to the left-out 26 Hz modes)."),
             Param("outputs", "list[str]", ['SG01', 'LASER'], doc="Rig outputs the bound is computed for."),
             Param("points", "any", None, doc="Number of grid points (default: the generic bound stage's)."),
             Param("reduction_freq_hz", "float", 0.5, unit='Hz', range=(0.0, 4.0), doc="Gust frequency the design model is reduced at."),

@@ -362,8 +362,9 @@ def _bound_report(bd, table_number, figure_number, f_band_hz=20.0):
     tab = ReportTable(
         number=table_number,
         caption=f"Multiplicative output uncertainty l_o (crosswind eq. 25) from the three aileron commands to "
-                f"{' and '.join(outs)}, and its first-order weight w_o(s) = k (s/w_o2 + 1)/(s/w_o1 + 1) >= l_o "
-                f"(eqs. 26-27, fitted on {f[0]:.2g}-{f[-1]:.3g} Hz). Where l_o >= 1 the plant set admits a zero at "
+                f"{' and '.join(outs)}, and its weight w_o >= l_o (grid: first order as eq. 26, w_o(s) = k (s/w_o2 + 1)/"
+                f"(s/w_o1 + 1); reduced design model: order {int(meta.get('reduction_order', 1))}, see the note; fitted "
+                f"on {f[0]:.2g}-{f[-1]:.3g} Hz). Where l_o >= 1 the plant set admits a zero at "
                 "any phase, so a single feedback law must keep |T| < 1 there: feedback cannot reduce the response "
                 "in those bands. The paper has no such table",
         columns=["Model set", f"max l_o < {f_band_hz:g} Hz", "at (Hz)", "Bands with l_o >= 1 (Hz)",
@@ -377,15 +378,18 @@ def _bound_report(bd, table_number, figure_number, f_band_hz=20.0):
              f"up to {float(np.max(c[k])):.0f} below {f_band_hz:g} Hz), so small model differences along the weak "
              "direction are amplified; the per-output column (each output's 1 x 3 row alone, least squares) "
              "separates the model difference from that conditioning. The models are the rig's exact 1 kHz "
-             "discretisations, not identified ones (no fit). w_o is first order as in eq. 26 and therefore "
-             "covers the resonance peaks with a large excess elsewhere (last column).")
+             "discretisations, not identified ones (no fit). The grid's w_o is first order as in eq. 26 and therefore "
+             "covers the resonance peaks with a large excess elsewhere (last column). The design-model gap rises "
+             "about four decades from 0.01 Hz to the left-out 26 Hz modes, more than a first-order lead can follow "
+             "(its corners end on the search limits, 810x loose at the peak), so that weight, which is not one of the "
+             "paper's, is fitted with a higher order (k and corners then have no eq. 26 form).")
     fig = bode_magnitude(
         f, {"l_o, flight-condition grid": a["l_o"], "l_o, reduced design model vs full-order rig": a["l_o_reduction"]},
         {"|w_o|, grid": a["w_abs"], "|w_o|, reduction": a["w_reduction_abs"], "1 (0 dB)": np.ones_like(f)},
         number=figure_number,
         caption=f"Multiplicative output uncertainty l_o(f) ({' and '.join(outs)} from the aileron commands) of the "
                 "eight Table 2 flight conditions around Mach 0.55, 110 psf, and of the reduced design model against "
-                "the full-order rig at that point, with the fitted first-order weights |w_o|. The paper has no such "
+                "the full-order rig at that point, with the fitted weights |w_o|. The paper has no such "
                 "figure: this is the crosswind paper's eq. 25-27 method applied to this campaign (surrogate rig)",
         paper_ref="", quantity="l_o, |w_o|",
         alt=f"Two uncertainty curves over {f[0]:.2g}-{f[-1]:.3g} Hz with their dashed weights and the 0 dB line; "

@@ -203,13 +203,29 @@ def _design(params, design, freq_hz):
         kind = "eskf" if scheme == "eskf" else "sniffer"
         base = dict(params.get("lqg") or {})
 
-        def make(r):
-            return design_lqg(ase, act, freq_hz, _surfaces(design), kind, sig, dt, {**base, "r": r})
+        def maker(k):
+            return lambda r: design_lqg(ase, act, freq_hz, _surfaces(design), k, sig, dt, {**base, "r": r})
         grid = [float(x) for x in rule.get("r_grid", [])]
-        ctrl, info, chosen, margins = _weight_by_margin(make, grid, float(rule.get("gain_margin", 2.0)), dt) \
-            if grid else (*make(float(base.get("r", 1000.0))), float(base.get("r", 1000.0)), [])
-        return ctrl, info["cmd_filter"], info["residuals"], {"n_states": ctrl.A.shape[0], "r": chosen,
-                                                            "margin_scan": margins}
+        if not grid:
+            r0 = float(base.get("r", 1000.0))
+            ctrl, info = maker(kind)(r0)
+            return ctrl, info["cmd_filter"], info["residuals"], {"n_states": ctrl.A.shape[0], "r": r0,
+                                                                "margin_scan": []}
+        gm = float(rule.get("gain_margin", 2.0))
+        # Table 6 lists one controller ("LQG") flown with three estimation schemes, and Sec. IV.B.4 feeds
+        # every scheme's estimates into "the control law": the weight belongs to the controller, so with
+        # ``common_to_schemes`` the rule is applied to the loop of every scheme and the controller takes
+        # the least aggressive of their picks (each scheme keeps the margin).  The loops differ only
+        # between the extended-state KF and the sniffer KF (estimates 1 and 2 share eq. 96's filter).
+        kinds = ["eskf", "sniffer"] if rule.get("common_to_schemes", False) else [kind]
+        picks = {k: _weight_by_margin(maker(k), grid, gm, dt) for k in kinds}
+        chosen = max(p[2] for p in picks.values())
+        ctrl, info, _, margins = picks[kind]
+        if chosen != picks[kind][2]:
+            ctrl, info = maker(kind)(chosen)
+        return ctrl, info["cmd_filter"], info["residuals"], {
+            "n_states": ctrl.A.shape[0], "r": chosen, "margin_scan": margins,
+            "r_own_loop": float(picks[kind][2]), "r_picks": [[k, float(p[2])] for k, p in picks.items()]}
     if design == "HAM":
         hp = dict(params.get("hamiltonian") or {})
         hp.pop("q_e_candidates", None)
@@ -351,7 +367,12 @@ def _external(design, scheme, freq_hz, sn, rig_mod, dt, names, delay_error_s=0.0
 
         def ext(Y):
             y_v, lead = sniffer_to_vane(Y[:, isn], dt, freq_hz, K, t_d)
-            e = ekf_gust_phase(y_v, dt, freq_hz, lead_s=lead - t_model)   # eqs. 7-18, gust at the model
+            # eqs. 7-18, gust at the model.  The identified t_d is defined modulo the vane period (eq. 6,
+            # Table 4), so the advance to the model is too; the EKF applies it as omega_hat x advance, so
+            # the shortest equivalent advance (|.| <= half a period of the commanded frequency) is used:
+            # exact for the sinusoid of eq. 3 and it does not multiply the frequency-estimate error by
+            # whole periods (issue 13: 1 Hz Boeing 1A -18.8 % with the unreduced -1.02 s, see tests)
+            e = ekf_gust_phase(y_v, dt, freq_hz, lead_s=shortest_advance(lead - t_model, freq_hz))
             return np.column_stack([e["theta"], e["theta_dot"], e["theta_ddot"]])
         return ext
     if scheme in ("snf1", "snf2"):
@@ -364,6 +385,12 @@ def _external(design, scheme, freq_hz, sn, rig_mod, dt, names, delay_error_s=0.0
             return np.column_stack([e["theta"], e["theta_dot"]])
         return ext
     return None
+
+
+def shortest_advance(lead_s, freq_hz):
+    """``lead_s`` shifted by whole periods of ``freq_hz`` into [-T/2, T/2) [s] (same phase of a sinusoid)."""
+    T = 1.0 / float(freq_hz)
+    return float((lead_s + 0.5 * T) % T - 0.5 * T)
 
 
 def _fly(params, controller, sniffer, spec=None, delay_error_s=0.0):
@@ -603,7 +630,12 @@ def bound(params, inputs, ctx):
         err[f"err_rel_{key}"] = (np.abs(Ge - G_ref).max(axis=2) / np.abs(G_ref).max(axis=2))
         err[f"err_phase_deg_{key}"] = np.degrees(np.angle(Ge[:, :, 0] / G_ref[:, :, 0]))
     gap = output_uncertainty(G2, 0, freq_hz=f)
-    rnum, rden, rinfo = fit_uncertainty_weight(f, gap.l_o, order=order, return_info=True)
+    # the design-model gap rises about four decades from 0.01 Hz to the first left-out modes (26 Hz, Table 1
+    # modes 8-10), more than one first-order lead can follow over 3.4 decades (x2600 at 20 dB/decade): its
+    # corners end on the search limits and the bound is 810x loose at the peak, so this weight (not one of
+    # the paper's, whose eq. 26 w_o is the flight-condition one above) has its own order
+    r_order = int(params.get("reduction_order", 2))
+    rnum, rden, rinfo = fit_uncertainty_weight(f, gap.l_o, order=r_order, return_info=True)
     # per-output (1 x 3 row) l_o: separates the model difference from the conditioning of the 2-output G_n
     per = np.stack([output_uncertainty(Gfull[:, :, [j], :], nom, freq_hz=f).l_o for j in range(q)])
     per_red = np.stack([output_uncertainty(G2[:, :, [j], :], 0, freq_hz=f).l_o for j in range(q)])
@@ -617,6 +649,7 @@ def bound(params, inputs, ctx):
             "reduction_max_ratio": float(rinfo["max_ratio"]), "reduction_freq_hz": red_f,
             "reduction_band_hz": band or [], "error_band_hz": band or [0.5, 12.0],
             "n_keep_modes": int(params.get("n_keep_modes", 5)), "f_max_hz": f_max, "order": order,
+            "reduction_order": r_order,
             "nominal": rig.NOMINAL, "outputs": outputs}
     return {"bound": Arrays(arr, kind="bound", meta=meta), "models": models}
 

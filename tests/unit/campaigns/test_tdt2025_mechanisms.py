@@ -191,3 +191,121 @@ def test_aileron_layout_sets_the_conditioning_of_the_forcing_matrix():
         return abs(g[i_la]) / abs(g[i_sg])
     gust = ratio("VANE")
     assert ratio("AILA") < gust < min(ratio("AILB"), ratio("AILC"))
+
+
+# --- issue 13, third pass --------------------------------------------------------------------------------
+def _boeing_design_model_response(variant, r, f_hz=0.5, band=(0.0, 6.0)):
+    """Commands [deg] and SG01 reduction [%] of a Boeing controller on its own design model (uniform gust,
+    exact vane signal, actuators without delay) at one vane frequency: frequency responses, no simulation."""
+    import control
+
+    from gustcli.synth.lqr_feedforward import design_boeing
+
+    ase, act = rig.ase_model(), rig.actuator_model()
+    t = {"band_hz": list(band), "q_sg01": 1.0, "q_last": 0.0, "r_cmd": [r] * 3}
+    c = design_boeing(ase, act, variant, {"low": t, "high": t}).controller
+    w = 2 * np.pi * f_hz
+    H = c.C @ np.linalg.solve(1j * w * np.eye(c.A.shape[0]) - c.A, c.B_s)
+    u = 3.0 * (H[:, 0] + 1j * w * H[:, 1] - w * w * H[:, 2])       # 3 deg vane: position, rate, acceleration
+    G = np.asarray(ase(1j * w))
+    i = list(ase.output_labels).index("SG01")
+    g = 3.0 * (G[i, 9] + 1j * w * G[i, 10] - w * w * G[i, 11])
+    Ga = np.asarray(act(1j * w))
+    ai, ii = list(act.output_labels), list(act.input_labels)
+    a = sum((G[i, 3 * k] + 1j * w * G[i, 3 * k + 1] - w * w * G[i, 3 * k + 2]) * (Ga[ai.index(s)] @ u)
+            for k, s in enumerate(rig.SURFACES))
+    return np.abs(u), 100.0 * (1.0 - abs(g + a) / abs(g))
+
+
+def test_1a_and_1b_coincide_at_half_hertz_and_the_measured_reason():
+    """Figs. 17/18 (45.2 vs 28.1 %) are not reproduced.  Measured on the design model itself (no estimator,
+    no rig mismatch), so the cause is the eq. 27-30 design on this surrogate, not the sniffer path:
+    * cheap command (R = 1): 1A hardly moves AILB (0.07 deg against 2.0/3.5 deg) and 1B = 1A, because the
+      reduction is capped by the part of the gust's SG01 that the 0-6 Hz reduced model carries as
+      feedthrough (the LQR state feedback of eq. 29 cannot see D_gust u_gust): ceiling 75.5 %, reached 70.9 %;
+    * costly command (R = 300, effort-limited): still no gain from AILB (the LQR spends it on the 5 Hz
+      first-bending resonance, where AILB forces mode 1 most: 2.02 vs 1.18/1.86 m/s^2/deg)."""
+    from gustcli.synth.model_reduction import band_truncate
+
+    u_a, red_a = _boeing_design_model_response("1A", 1.0)
+    u_b, red_b = _boeing_design_model_response("1B", 1.0)
+    assert u_a[1] < 0.1 * min(u_a[0], u_a[2]) and u_b[1] == 0.0
+    assert abs(red_a - red_b) < 1.0, (red_a, red_b)
+    # the ceiling: gust -> SG01 through the kept states vs the residualised feedthrough at 0.5 Hz
+    ase = rig.ase_model()
+    A, B, C, D = (np.asarray(M) for M in (ase.A, ase.B, ase.C, ase.D))
+    Ar, Br, Cr, Dr, _ = band_truncate(A, B, C, D, (0.0, 6.0))
+    w = 2 * np.pi * 0.5
+    i = list(ase.output_labels).index("SG01")
+    v = np.array([1.0, 1j * w, -w * w])
+    hx = Cr[i] @ np.linalg.solve(1j * w * np.eye(Ar.shape[0]) - Ar, Br[:, 9:12]) @ v
+    hd = Dr[i, 9:12] @ v
+    ceiling = 100.0 * (1.0 - abs(hd) / abs(hx + hd))
+    assert red_a < ceiling < red_a + 10.0, (red_a, ceiling)
+    _, red_a300 = _boeing_design_model_response("1A", 300.0)
+    _, red_b300 = _boeing_design_model_response("1B", 300.0)
+    assert red_a300 < 0.75 * red_a and red_a300 < red_b300 + 1.0, (red_a300, red_b300)
+
+
+def test_ekf_advance_is_the_shortest_equivalent_one():
+    """The identified t_d is modulo the vane period (Table 4); the EKF applies its advance as omega_hat x
+    advance, so t_d - t_model is shifted by whole periods into [-T/2, T/2): at 1 Hz Boeing 1A goes from
+    -18.8 % (advance -1.02 s) to the same reduction as with the unwrapped delay."""
+    assert stages.shortest_advance(-1.02, 1.0) == pytest.approx(-0.02)
+    assert stages.shortest_advance(0.3, 2.0) == pytest.approx(-0.2)
+    assert stages.shortest_advance(0.1, 2.0) == pytest.approx(0.1)
+    from gustcli.synth.lqr_feedforward import design_boeing
+
+    d = design_boeing(rig.ase_model(), rig.actuator_model(), "1A")
+    ctrl = stages._controller_arrays(d.controller, None, d.residuals, {"n_states": d.n_states})
+    red = {}
+    for wrap in (False, True):
+        sn = _sniffer(rig.DEFAULT_SPEC)
+        if wrap:    # what the sniffer stage identifies: the effective delay modulo the period
+            sn.arrays["t_d"] = np.mod(sn.arrays["t_d"], 1.0 / sn.arrays["freq_hz"])
+        run = {"design": "1A", "freq_hz": 1.0, "scheme": "ekf", "seed": 25200, "fs_hz": 1000.0,
+               "duration_s": 20.0, "engage_s": 6.0, "ramp_s": 2.0, "window_start_s": 10.0, "decimate": 10}
+        red[wrap] = stages._fly(run, ctrl, sn)[0]["sg01_rms_reduction_pct"][0]
+    assert red[True] > 30.0 and abs(red[True] - red[False]) < 1.0, red
+
+
+def test_weight_rule_gives_one_weight_per_controller_kept_by_every_scheme():
+    """With common_to_schemes the extended-state-KF and the sniffer rows of one frequency share R, the
+    least aggressive of the two loops' picks, and both loops keep the 6 dB margin with it."""
+    from gustcli.synth.lqg_multiobjective import design_lqg
+
+    grid = [680.0, 1000.0, 1500.0, 2200.0]
+    lqg = {**LQG, "reduction_band_hz": [0.5, 12.0]}
+    rule = {"gain_margin": 2.0, "r_grid": grid, "common_to_schemes": True}
+    infos = {}
+    for sch in ("eskf", "snf1"):
+        p = {"design": "LQG", "freq_hz": 0.5, "scheme": sch, "fs_hz": 1000.0, "lqg": lqg, "weight_rule": rule}
+        infos[sch] = stages._design(p, "LQG", 0.5)[3]
+    assert infos["eskf"]["r"] == infos["snf1"]["r"] == max(r for _, r in infos["eskf"]["r_picks"])
+    r = infos["eskf"]["r"]
+    ase, act, sig = rig.ase_model(), rig.actuator_model(), rig.noise_sigmas()
+    for kind in ("eskf", "sniffer"):
+        ctrl, inf = design_lqg(ase, act, 0.5, list(rig.SURFACES), kind, sig, 1e-3, {**lqg, "r": r})
+        assert stages._nominal_rho(ctrl, inf["cmd_filter"], 1e-3, 2.0) < 1.0, kind
+
+
+def test_design_model_gap_weight_bounds_without_hitting_the_search_limits():
+    """Item 4: the reduced-model gap l_o rises ~4 decades to the left-out 26 Hz modes; a first-order weight
+    cannot follow it (corners on the search limits, WeightFitWarning); the second-order one bounds it and is
+    tight at the low end."""
+    import warnings
+
+    from gustcli.uncertainty.weights import WeightFitWarning, fit_uncertainty_weight, weight_magnitude
+
+    p = {"fs_hz": 1000.0, "outputs": ["SG01", "LASER"], "order": 1, "reduction_order": 2, "f_min_hz": 0.01,
+         "f_max_hz": 60.0, "reduction_freq_hz": 0.5, "reduction_band_hz": [0.5, 12.0], "n_keep_modes": 5}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", WeightFitWarning)
+        b = stages.bound(p, {}, None)["bound"]
+    a = b.arrays
+    f, l = a["freq_hz"], a["l_o_reduction"]
+    w = a["w_reduction_abs"]
+    assert np.all(w >= 0.999 * l) and w[0] < 1.05 * l[0]
+    assert l.max() / l[0] > 1e3
+    with pytest.warns(WeightFitWarning):
+        fit_uncertainty_weight(f, l, order=1, return_info=True)
