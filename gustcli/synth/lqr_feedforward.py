@@ -39,14 +39,19 @@ __all__ = [
 #: Tunings (ours, not published).  Both use the static strain weighting of eq. 27
 #: (SG01 weight 1, linear roll-off to 0 at SG10, R = 1 per aileron in deg^-2, so
 #: that the 3 deg vane gust asks a few degrees of aileron).  "low": the
-#: aeroelastic model is reduced to the 0-6 Hz band (1st bending; the other modes
-#: DC-residualised), "high": to 0-16 Hz (1st/2nd bending, fore-aft, pitch).  The
+#: aeroelastic model is reduced to the 0-6 Hz band (1st bending), "high": to 0-16 Hz
+#: (1st/2nd bending, fore-aft, pitch).  ``reduction = "truncate"``: the modes outside the
+#: band are removed and D_ail, D_gust kept as they are -- eqs. 25-26 name only A, B_ail,
+#: B_gust and C "reduced" ("remove aeroelastic modes outside the frequency range of
+#: interest", Sec. IV.A.2); "residualize" adds their DC part to D instead (not the paper's).  The
 #: paper says only that 1x targets lower and 2x higher gust frequencies;
 #: ``shape_hz > 0`` optionally adds a first-order high-pass shaping of the strain
 #: weight (not used by default).
 DEFAULT_TUNINGS = {
-    "low": {"band_hz": [0.0, 6.0], "q_sg01": 1.0, "q_last": 0.0, "r_cmd": [1.0, 1.0, 1.0], "shape_hz": 0.0},
-    "high": {"band_hz": [0.0, 16.0], "q_sg01": 1.0, "q_last": 0.0, "r_cmd": [1.0, 1.0, 1.0], "shape_hz": 0.0},
+    "low": {"band_hz": [0.0, 6.0], "q_sg01": 1.0, "q_last": 0.0, "r_cmd": [1.0, 1.0, 1.0], "shape_hz": 0.0,
+            "reduction": "truncate"},
+    "high": {"band_hz": [0.0, 16.0], "q_sg01": 1.0, "q_last": 0.0, "r_cmd": [1.0, 1.0, 1.0], "shape_hz": 0.0,
+             "reduction": "truncate"},
 }
 
 #: Controller variants of Sec. IV.A.2 (tuning, AILB used).
@@ -170,7 +175,8 @@ def design_lqr_feedforward(aero, actuator, surfaces, use, tuning,
     use : array_like of bool, shape (m,)
         Surfaces used (1B/2B drop AILB: the model and R are truncated).
     tuning : dict
-        ``band_hz``, ``q_sg01``, ``q_last``, ``r_cmd`` (per surface), ``shape_hz``.
+        ``band_hz``, ``q_sg01``, ``q_last``, ``r_cmd`` (per surface), ``shape_hz``, ``reduction``
+        ("truncate", eqs. 25-26, or "residualize").
 
     Returns
     -------
@@ -188,7 +194,7 @@ def design_lqr_feedforward(aero, actuator, surfaces, use, tuning,
     nfull = A_f.shape[0]
     band = tuning.get("band_hz")
     if band is not None:
-        Ar, Br, Cr, Dr, info = band_truncate(A_f, Bin, C_f, Din, band)
+        Ar, Br, Cr, Dr, info = band_truncate(A_f, Bin, C_f, Din, band, method=tuning.get("reduction", "truncate"))
     else:
         Ar, Br, Cr, Dr, info = A_f, Bin, C_f, Din, {"n_removed": 0}
     nvu = vcols.size

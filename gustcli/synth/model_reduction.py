@@ -285,7 +285,7 @@ def chain_phasors(m, omega):
     return np.hstack([np.vstack([I, 1j * omega * I, -omega**2 * I]), np.vstack([I, Z, Z]).astype(complex)])
 
 
-def band_truncate(A, B, C, D, band_hz, keep_states=None):
+def band_truncate(A, B, C, D, band_hz, keep_states=None, method="residualize"):
     """Modal reduction to a frequency band with DC-matched residualisation.
 
     The state matrix is brought to block-diagonal real modal form (eigenvalues
@@ -302,6 +302,10 @@ def band_truncate(A, B, C, D, band_hz, keep_states=None):
         States whose dominant modes are always kept (e.g. gust convection
         states); a mode is kept if its eigenvector has most of its weight on
         these states.
+    method : {"residualize", "truncate"}
+        "residualize": the removed modes' DC contribution is added to ``D``;
+        "truncate": they are dropped and ``D`` is returned unchanged (the
+        paper's eqs. 25-26 reduce A, B and C only).
 
     Returns
     -------
@@ -343,6 +347,12 @@ def band_truncate(A, B, C, D, band_hz, keep_states=None):
     k, e = np.where(keep)[0], np.where(~keep)[0]
     if e.size == 0:
         return Am, Bm, Cm, np.asarray(D, float).copy(), {"kept_hz": freqs, "n_removed": 0}
+    if method == "truncate":
+        # real modal form: Am is block diagonal, so dropping the removed blocks is exact truncation
+        return Am[np.ix_(k, k)], Bm[k], Cm[:, k], np.asarray(D, float).copy(), {"kept_hz": freqs[k],
+                                                                                 "n_removed": int(e.size)}
+    if method != "residualize":
+        raise ValueError(f"method must be 'residualize' or 'truncate', got {method!r}")
     A11, A12, A21, A22 = Am[np.ix_(k, k)], Am[np.ix_(k, e)], Am[np.ix_(e, k)], Am[np.ix_(e, e)]
     # DC-matched residualisation: 0 = A21 x1 + A22 x2 + B2 u
     X = np.linalg.solve(A22, np.hstack([A21, Bm[e]]))

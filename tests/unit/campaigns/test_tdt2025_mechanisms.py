@@ -194,15 +194,13 @@ def test_aileron_layout_sets_the_conditioning_of_the_forcing_matrix():
 
 
 # --- issue 13, third pass --------------------------------------------------------------------------------
-def _boeing_design_model_response(variant, r, f_hz=0.5, band=(0.0, 6.0)):
+def _boeing_design_model_response(variant, r, f_hz=0.5, band=(0.0, 6.0), spec=None):
     """Commands [deg] and SG01 reduction [%] of a Boeing controller on its own design model (uniform gust,
     exact vane signal, actuators without delay) at one vane frequency: frequency responses, no simulation."""
-    import control
-
     from gustcli.synth.lqr_feedforward import design_boeing
 
-    ase, act = rig.ase_model(), rig.actuator_model()
-    t = {"band_hz": list(band), "q_sg01": 1.0, "q_last": 0.0, "r_cmd": [r] * 3}
+    ase, act = rig.ase_model(spec=spec), rig.actuator_model(spec=spec)
+    t = {"band_hz": list(band), "q_sg01": 1.0, "q_last": 0.0, "r_cmd": [r] * 3, "reduction": "truncate"}
     c = design_boeing(ase, act, variant, {"low": t, "high": t}).controller
     w = 2 * np.pi * f_hz
     H = c.C @ np.linalg.solve(1j * w * np.eye(c.A.shape[0]) - c.A, c.B_s)
@@ -211,7 +209,7 @@ def _boeing_design_model_response(variant, r, f_hz=0.5, band=(0.0, 6.0)):
     i = list(ase.output_labels).index("SG01")
     g = 3.0 * (G[i, 9] + 1j * w * G[i, 10] - w * w * G[i, 11])
     Ga = np.asarray(act(1j * w))
-    ai, ii = list(act.output_labels), list(act.input_labels)
+    ai = list(act.output_labels)
     a = sum((G[i, 3 * k] + 1j * w * G[i, 3 * k + 1] - w * w * G[i, 3 * k + 2]) * (Ga[ai.index(s)] @ u)
             for k, s in enumerate(rig.SURFACES))
     return np.abs(u), 100.0 * (1.0 - abs(g + a) / abs(g))
@@ -220,31 +218,33 @@ def _boeing_design_model_response(variant, r, f_hz=0.5, band=(0.0, 6.0)):
 def test_1a_and_1b_coincide_at_half_hertz_and_the_measured_reason():
     """Figs. 17/18 (45.2 vs 28.1 %) are not reproduced.  Measured on the design model itself (no estimator,
     no rig mismatch), so the cause is the eq. 27-30 design on this surrogate, not the sniffer path:
-    * cheap command (R = 1): 1A hardly moves AILB (0.07 deg against 2.0/3.5 deg) and 1B = 1A, because the
-      reduction is capped by the part of the gust's SG01 that the 0-6 Hz reduced model carries as
-      feedthrough (the LQR state feedback of eq. 29 cannot see D_gust u_gust): ceiling 75.5 %, reached 70.9 %;
-    * costly command (R = 300, effort-limited): still no gain from AILB (the LQR spends it on the 5 Hz
-      first-bending resonance, where AILB forces mode 1 most: 2.02 vs 1.18/1.86 m/s^2/deg)."""
-    from gustcli.synth.model_reduction import band_truncate
-
+    * 1A hardly moves AILB (0.16 deg against 3.1/3.2 deg at R = 1; the paper's Fig. 22: "all three aileron
+      commands have similar magnitudes"), so 1B (a new design without AILB, as the paper builds it) loses
+      nothing: 82.8 vs 83.0 % at R = 1, 38.5 vs 37.9 % at R = 300 (effort-limited);
+    * the cause is AILB's Table 3 actuator (omega_n 59 rad/s against 156/196): with AILA's actuator in its
+      place 1A uses AILB (1.1-1.3 deg) and, effort-limited (R = 300), gains 3.8 pp over 1B -- still far from
+      the published 17 pp;
+    * not AILB's position: with AILB and AILC swapped along the span, AILB stays unused."""
     u_a, red_a = _boeing_design_model_response("1A", 1.0)
     u_b, red_b = _boeing_design_model_response("1B", 1.0)
     assert u_a[1] < 0.1 * min(u_a[0], u_a[2]) and u_b[1] == 0.0
     assert abs(red_a - red_b) < 1.0, (red_a, red_b)
-    # the ceiling: gust -> SG01 through the kept states vs the residualised feedthrough at 0.5 Hz
-    ase = rig.ase_model()
-    A, B, C, D = (np.asarray(M) for M in (ase.A, ase.B, ase.C, ase.D))
-    Ar, Br, Cr, Dr, _ = band_truncate(A, B, C, D, (0.0, 6.0))
-    w = 2 * np.pi * 0.5
-    i = list(ase.output_labels).index("SG01")
-    v = np.array([1.0, 1j * w, -w * w])
-    hx = Cr[i] @ np.linalg.solve(1j * w * np.eye(Ar.shape[0]) - Ar, Br[:, 9:12]) @ v
-    hd = Dr[i, 9:12] @ v
-    ceiling = 100.0 * (1.0 - abs(hd) / abs(hx + hd))
-    assert red_a < ceiling < red_a + 10.0, (red_a, ceiling)
-    _, red_a300 = _boeing_design_model_response("1A", 300.0)
+    u_a300, red_a300 = _boeing_design_model_response("1A", 300.0)
     _, red_b300 = _boeing_design_model_response("1B", 300.0)
-    assert red_a300 < 0.75 * red_a and red_a300 < red_b300 + 1.0, (red_a300, red_b300)
+    assert u_a300[1] < 0.15 * max(u_a300) and abs(red_a300 - red_b300) < 1.5, (u_a300, red_a300, red_b300)
+    acts = dict(rig.DEFAULT_SPEC.actuators)
+    fast_b = dataclasses.replace(rig.DEFAULT_SPEC, actuators=tuple((s, acts["AILA"] if s == "AILB" else acts[s])
+                                                                    for s in rig.SURFACES))
+    u_f, _ = _boeing_design_model_response("1A", 1.0, spec=fast_b)
+    u_f300, red_f300 = _boeing_design_model_response("1A", 300.0, spec=fast_b)
+    _, red_fb300 = _boeing_design_model_response("1B", 300.0, spec=fast_b)
+    assert u_f[1] > 0.4 * max(u_f) and u_f300[1] > 0.5 * max(u_f300), (u_f, u_f300)
+    assert red_f300 > red_fb300 + 2.0, (red_f300, red_fb300)
+    sp = dict(rig.DEFAULT_SPEC.aileron_span)
+    swapped = dataclasses.replace(rig.DEFAULT_SPEC, aileron_span=(("AILA", sp["AILA"]), ("AILB", sp["AILC"]),
+                                                                   ("AILC", sp["AILB"])))
+    u_s, _ = _boeing_design_model_response("1A", 1.0, spec=swapped)
+    assert u_s[1] < 0.1 * max(u_s), u_s
 
 
 def test_ekf_advance_is_the_shortest_equivalent_one():

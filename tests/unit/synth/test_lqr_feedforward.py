@@ -47,6 +47,23 @@ def test_band_truncation_keeps_dc_gain(models):
     assert_allclose(Gr, G0, rtol=1e-8, atol=1e-8 * np.abs(G0).max())
 
 
+def test_band_truncation_drops_the_removed_modes_and_keeps_d(models):
+    # eqs. 25-26: only A, B, C are reduced.  The full response is the kept part plus the removed modes' own
+    # response (the real modal form is block diagonal), so full - truncated at any s is the removed part,
+    # whose DC value is what the residualisation adds to D.
+    ase = models[0]
+    A, B, C, D = (np.asarray(M) for M in (ase.A, ase.B, ase.C, ase.D))
+    Ar, Br, Cr, Dr, info = band_truncate(A, B, C, D, (0.0, 6.0), method="truncate")
+    _, _, _, Dres, _ = band_truncate(A, B, C, D, (0.0, 6.0))
+    assert_allclose(Dr, D, rtol=0, atol=0)
+    assert info["n_removed"] > 0 and Ar.shape[0] + info["n_removed"] == A.shape[0]
+    G0 = D - C @ np.linalg.solve(A, B)
+    Gr = Dr - Cr @ np.linalg.solve(Ar, Br)
+    assert_allclose(G0 - Gr, Dres - D, rtol=1e-8, atol=1e-8 * np.abs(G0).max())
+    with pytest.raises(ValueError):
+        band_truncate(A, B, C, D, (0.0, 6.0), method="balanced")
+
+
 @pytest.mark.parametrize("variant", sorted(VARIANTS))
 def test_feedforward_stable_and_alleviates_with_full_order_rig(models, variant):
     # controller (eqs. 29-30) is open-loop stable and reads no wing sensor, so the loop with the full-order rig is the
