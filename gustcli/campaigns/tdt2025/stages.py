@@ -218,14 +218,13 @@ def _design(params, design, freq_hz):
         # the least aggressive of their picks (each scheme keeps the margin).  The loops differ only
         # between the extended-state KF and the sniffer KF (estimates 1 and 2 share eq. 96's filter).
         kinds = ["eskf", "sniffer"] if rule.get("common_to_schemes", False) else [kind]
-        picks = {k: _weight_by_margin(maker(k), grid, gm, dt) for k in kinds}
-        chosen = max(p[2] for p in picks.values())
-        ctrl, info, _, margins = picks[kind]
-        if chosen != picks[kind][2]:
-            ctrl, info = maker(kind)(chosen)
+        key = (design, float(freq_hz), repr(sorted(base.items())), tuple(grid), gm, dt)
+        picks = {k: _scan_memo(key + (k,), lambda k=k: _weight_by_margin(maker(k), grid, gm, dt)[2:]) for k in kinds}
+        chosen = max(p[0] for p in picks.values())
+        ctrl, info = maker(kind)(chosen)
         return ctrl, info["cmd_filter"], info["residuals"], {
-            "n_states": ctrl.A.shape[0], "r": chosen, "margin_scan": margins,
-            "r_own_loop": float(picks[kind][2]), "r_picks": [[k, float(p[2])] for k, p in picks.items()]}
+            "n_states": ctrl.A.shape[0], "r": chosen, "margin_scan": picks[kind][1],
+            "r_own_loop": float(picks[kind][0]), "r_picks": [[k, float(p[0])] for k, p in picks.items()]}
     if design == "HAM":
         hp = dict(params.get("hamiltonian") or {})
         hp.pop("q_e_candidates", None)
@@ -241,6 +240,17 @@ def _design(params, design, freq_hz):
             "n_states": ctrl.A.shape[0], "apparent_mass_min_eig": hg.apparent_mass_min_eig,
             "zeta_target": [float(z) for z in hg.zeta], "q_e": chosen, "margin_scan": margins}
     raise ValueError(f"unknown design {design!r}")
+
+
+_SCANS = {}
+
+
+def _scan_memo(key, scan):
+    """``scan()`` once per ``key`` in this process: the rows of one frequency (three estimation schemes)
+    share the weight-rule scans of both loops (a pure function of the key: same result either way)."""
+    if key not in _SCANS:
+        _SCANS[key] = scan()
+    return _SCANS[key]
 
 
 def _nominal_rho(ctrl, cmd_filter, dt, gain=1.0, plant=None):

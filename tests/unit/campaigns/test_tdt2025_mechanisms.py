@@ -309,3 +309,37 @@ def test_design_model_gap_weight_bounds_without_hitting_the_search_limits():
     assert l.max() / l[0] > 1e3
     with pytest.warns(WeightFitWarning):
         fit_uncertainty_weight(f, l, order=1, return_info=True)
+
+
+def test_laser_reduction_is_sg01_reduction_times_the_tip_ratio_of_the_command_mix(controllers):
+    """Laser below SG01 (every Table 6 row) is not reproduced.  Measured reason: at the vane frequency the
+    laser reduction equals the SG01 reduction times the tip-per-root-strain of the applied aileron mix
+    relative to the gust's; that ratio is below 1 only for the inboard AILA, and the LQG's mix is above 1."""
+    w = 2 * np.pi * F
+    sys_ = rig.ase_model(gust="truth", freq_hz=F)
+    G = np.asarray(sys_(1j * w))
+    act = rig.actuator_model()
+    Ga = np.asarray(act(1j * w))
+    outs, ins, ai = list(sys_.output_labels), list(sys_.input_labels), list(act.output_labels)
+    i_s, i_l = outs.index("SG01"), outs.index("LASER")
+
+    def col(name, row):
+        j = ins.index(name)
+        return G[row, j] + 1j * w * G[row, j + 1] - w * w * G[row, j + 2]
+    a_s = np.array([col(s, i_s) for s in rig.SURFACES])
+    a_l = np.array([col(s, i_l) for s in rig.SURFACES])
+    rho_g = abs(col("VANE", i_l)) / abs(col("VANE", i_s))
+    per = np.abs(a_l) / np.abs(a_s) / rho_g
+    assert per[0] < 1.0 < min(per[1], per[2]), per
+    run = {"design": "LQG", "freq_hz": F, "scheme": "eskf", "seed": 25200, "fs_hz": 1000.0, "duration_s": 20.0,
+           "engage_s": 6.0, "ramp_s": 2.0, "window_start_s": 10.0, "decimate": 10}
+    vals, ts, _ = stages._fly(run, controllers["eskf"], _sniffer(rig.DEFAULT_SPEC))
+    t = np.asarray(ts["t"])
+    m = t >= 10.0
+    Z = np.exp(-1j * w * t[m])
+    u = np.array([2.0 * np.mean(np.asarray(ts[f"cmd_{s}"])[m] * Z) for s in rig.SURFACES])
+    d = np.array([Ga[ai.index(s)] @ u for s in rig.SURFACES])          # applied deflections
+    mix = abs(a_l @ d) / abs(a_s @ d) / rho_g
+    sg, las = vals["sg01_rms_reduction_pct"][0], vals["laser_rms_reduction_pct"][0]
+    assert mix > 1.1 and las > sg
+    assert abs(las - sg * mix) < 0.1 * las, (sg, las, mix)
