@@ -191,3 +191,155 @@ def test_aileron_layout_sets_the_conditioning_of_the_forcing_matrix():
         return abs(g[i_la]) / abs(g[i_sg])
     gust = ratio("VANE")
     assert ratio("AILA") < gust < min(ratio("AILB"), ratio("AILC"))
+
+
+# --- issue 13, third pass --------------------------------------------------------------------------------
+def _boeing_design_model_response(variant, r, f_hz=0.5, band=(0.0, 6.0), spec=None):
+    """Commands [deg] and SG01 reduction [%] of a Boeing controller on its own design model (uniform gust,
+    exact vane signal, actuators without delay) at one vane frequency: frequency responses, no simulation."""
+    from gustcli.synth.lqr_feedforward import design_boeing
+
+    ase, act = rig.ase_model(spec=spec), rig.actuator_model(spec=spec)
+    t = {"band_hz": list(band), "q_sg01": 1.0, "q_last": 0.0, "r_cmd": [r] * 3, "reduction": "truncate"}
+    c = design_boeing(ase, act, variant, {"low": t, "high": t}).controller
+    w = 2 * np.pi * f_hz
+    H = c.C @ np.linalg.solve(1j * w * np.eye(c.A.shape[0]) - c.A, c.B_s)
+    u = 3.0 * (H[:, 0] + 1j * w * H[:, 1] - w * w * H[:, 2])       # 3 deg vane: position, rate, acceleration
+    G = np.asarray(ase(1j * w))
+    i = list(ase.output_labels).index("SG01")
+    g = 3.0 * (G[i, 9] + 1j * w * G[i, 10] - w * w * G[i, 11])
+    Ga = np.asarray(act(1j * w))
+    ai = list(act.output_labels)
+    a = sum((G[i, 3 * k] + 1j * w * G[i, 3 * k + 1] - w * w * G[i, 3 * k + 2]) * (Ga[ai.index(s)] @ u)
+            for k, s in enumerate(rig.SURFACES))
+    return np.abs(u), 100.0 * (1.0 - abs(g + a) / abs(g))
+
+
+def test_1a_and_1b_coincide_at_half_hertz_and_the_measured_reason():
+    """Figs. 17/18 (45.2 vs 28.1 %) are not reproduced.  Measured on the design model itself (no estimator,
+    no rig mismatch), so the cause is the eq. 27-30 design on this surrogate, not the sniffer path:
+    * 1A hardly moves AILB (0.16 deg against 3.1/3.2 deg at R = 1; the paper's Fig. 22: "all three aileron
+      commands have similar magnitudes"), so 1B (a new design without AILB, as the paper builds it) loses
+      nothing: 82.8 vs 83.0 % at R = 1, 38.5 vs 37.9 % at R = 300 (effort-limited);
+    * the cause is AILB's Table 3 actuator (omega_n 59 rad/s against 156/196): with AILA's actuator in its
+      place 1A uses AILB (1.1-1.3 deg) and, effort-limited (R = 300), gains 3.8 pp over 1B -- still far from
+      the published 17 pp;
+    * not AILB's position: with AILB and AILC swapped along the span, AILB stays unused."""
+    u_a, red_a = _boeing_design_model_response("1A", 1.0)
+    u_b, red_b = _boeing_design_model_response("1B", 1.0)
+    assert u_a[1] < 0.1 * min(u_a[0], u_a[2]) and u_b[1] == 0.0
+    assert abs(red_a - red_b) < 1.0, (red_a, red_b)
+    u_a300, red_a300 = _boeing_design_model_response("1A", 300.0)
+    _, red_b300 = _boeing_design_model_response("1B", 300.0)
+    assert u_a300[1] < 0.15 * max(u_a300) and abs(red_a300 - red_b300) < 1.5, (u_a300, red_a300, red_b300)
+    acts = dict(rig.DEFAULT_SPEC.actuators)
+    fast_b = dataclasses.replace(rig.DEFAULT_SPEC, actuators=tuple((s, acts["AILA"] if s == "AILB" else acts[s])
+                                                                    for s in rig.SURFACES))
+    u_f, _ = _boeing_design_model_response("1A", 1.0, spec=fast_b)
+    u_f300, red_f300 = _boeing_design_model_response("1A", 300.0, spec=fast_b)
+    _, red_fb300 = _boeing_design_model_response("1B", 300.0, spec=fast_b)
+    assert u_f[1] > 0.4 * max(u_f) and u_f300[1] > 0.5 * max(u_f300), (u_f, u_f300)
+    assert red_f300 > red_fb300 + 2.0, (red_f300, red_fb300)
+    sp = dict(rig.DEFAULT_SPEC.aileron_span)
+    swapped = dataclasses.replace(rig.DEFAULT_SPEC, aileron_span=(("AILA", sp["AILA"]), ("AILB", sp["AILC"]),
+                                                                   ("AILC", sp["AILB"])))
+    u_s, _ = _boeing_design_model_response("1A", 1.0, spec=swapped)
+    assert u_s[1] < 0.1 * max(u_s), u_s
+
+
+def test_ekf_advance_is_the_shortest_equivalent_one():
+    """The identified t_d is modulo the vane period (Table 4); the EKF applies its advance as omega_hat x
+    advance, so t_d - t_model is shifted by whole periods into [-T/2, T/2): at 1 Hz Boeing 1A goes from
+    -18.8 % (advance -1.02 s) to the same reduction as with the unwrapped delay."""
+    assert stages.shortest_advance(-1.02, 1.0) == pytest.approx(-0.02)
+    assert stages.shortest_advance(0.3, 2.0) == pytest.approx(-0.2)
+    assert stages.shortest_advance(0.1, 2.0) == pytest.approx(0.1)
+    from gustcli.synth.lqr_feedforward import design_boeing
+
+    d = design_boeing(rig.ase_model(), rig.actuator_model(), "1A")
+    ctrl = stages._controller_arrays(d.controller, None, d.residuals, {"n_states": d.n_states})
+    red = {}
+    for wrap in (False, True):
+        sn = _sniffer(rig.DEFAULT_SPEC)
+        if wrap:    # what the sniffer stage identifies: the effective delay modulo the period
+            sn.arrays["t_d"] = np.mod(sn.arrays["t_d"], 1.0 / sn.arrays["freq_hz"])
+        run = {"design": "1A", "freq_hz": 1.0, "scheme": "ekf", "seed": 25200, "fs_hz": 1000.0,
+               "duration_s": 20.0, "engage_s": 6.0, "ramp_s": 2.0, "window_start_s": 10.0, "decimate": 10}
+        red[wrap] = stages._fly(run, ctrl, sn)[0]["sg01_rms_reduction_pct"][0]
+    assert red[True] > 30.0 and abs(red[True] - red[False]) < 1.0, red
+
+
+def test_weight_rule_gives_one_weight_per_controller_kept_by_every_scheme():
+    """With common_to_schemes the extended-state-KF and the sniffer rows of one frequency share R, the
+    least aggressive of the two loops' picks, and both loops keep the 6 dB margin with it."""
+    from gustcli.synth.lqg_multiobjective import design_lqg
+
+    grid = [680.0, 1000.0, 1500.0, 2200.0]
+    lqg = {**LQG, "reduction_band_hz": [0.5, 12.0]}
+    rule = {"gain_margin": 2.0, "r_grid": grid, "common_to_schemes": True}
+    infos = {}
+    for sch in ("eskf", "snf1"):
+        p = {"design": "LQG", "freq_hz": 0.5, "scheme": sch, "fs_hz": 1000.0, "lqg": lqg, "weight_rule": rule}
+        infos[sch] = stages._design(p, "LQG", 0.5)[3]
+    assert infos["eskf"]["r"] == infos["snf1"]["r"] == max(r for _, r in infos["eskf"]["r_picks"])
+    r = infos["eskf"]["r"]
+    ase, act, sig = rig.ase_model(), rig.actuator_model(), rig.noise_sigmas()
+    for kind in ("eskf", "sniffer"):
+        ctrl, inf = design_lqg(ase, act, 0.5, list(rig.SURFACES), kind, sig, 1e-3, {**lqg, "r": r})
+        assert stages._nominal_rho(ctrl, inf["cmd_filter"], 1e-3, 2.0) < 1.0, kind
+
+
+def test_design_model_gap_weight_bounds_without_hitting_the_search_limits():
+    """Item 4: the reduced-model gap l_o rises ~4 decades to the left-out 26 Hz modes; a first-order weight
+    cannot follow it (corners on the search limits, WeightFitWarning); the second-order one bounds it and is
+    tight at the low end."""
+    import warnings
+
+    from gustcli.uncertainty.weights import WeightFitWarning, fit_uncertainty_weight, weight_magnitude
+
+    p = {"fs_hz": 1000.0, "outputs": ["SG01", "LASER"], "order": 1, "reduction_order": 2, "f_min_hz": 0.01,
+         "f_max_hz": 60.0, "reduction_freq_hz": 0.5, "reduction_band_hz": [0.5, 12.0], "n_keep_modes": 5}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", WeightFitWarning)
+        b = stages.bound(p, {}, None)["bound"]
+    a = b.arrays
+    f, l = a["freq_hz"], a["l_o_reduction"]
+    w = a["w_reduction_abs"]
+    assert np.all(w >= 0.999 * l) and w[0] < 1.05 * l[0]
+    assert l.max() / l[0] > 1e3
+    with pytest.warns(WeightFitWarning):
+        fit_uncertainty_weight(f, l, order=1, return_info=True)
+
+
+def test_laser_reduction_is_sg01_reduction_times_the_tip_ratio_of_the_command_mix(controllers):
+    """Laser below SG01 (every Table 6 row) is not reproduced.  Measured reason: at the vane frequency the
+    laser reduction equals the SG01 reduction times the tip-per-root-strain of the applied aileron mix
+    relative to the gust's; that ratio is below 1 only for the inboard AILA, and the LQG's mix is above 1."""
+    w = 2 * np.pi * F
+    sys_ = rig.ase_model(gust="truth", freq_hz=F)
+    G = np.asarray(sys_(1j * w))
+    act = rig.actuator_model()
+    Ga = np.asarray(act(1j * w))
+    outs, ins, ai = list(sys_.output_labels), list(sys_.input_labels), list(act.output_labels)
+    i_s, i_l = outs.index("SG01"), outs.index("LASER")
+
+    def col(name, row):
+        j = ins.index(name)
+        return G[row, j] + 1j * w * G[row, j + 1] - w * w * G[row, j + 2]
+    a_s = np.array([col(s, i_s) for s in rig.SURFACES])
+    a_l = np.array([col(s, i_l) for s in rig.SURFACES])
+    rho_g = abs(col("VANE", i_l)) / abs(col("VANE", i_s))
+    per = np.abs(a_l) / np.abs(a_s) / rho_g
+    assert per[0] < 1.0 < min(per[1], per[2]), per
+    run = {"design": "LQG", "freq_hz": F, "scheme": "eskf", "seed": 25200, "fs_hz": 1000.0, "duration_s": 20.0,
+           "engage_s": 6.0, "ramp_s": 2.0, "window_start_s": 10.0, "decimate": 10}
+    vals, ts, _ = stages._fly(run, controllers["eskf"], _sniffer(rig.DEFAULT_SPEC))
+    t = np.asarray(ts["t"])
+    m = t >= 10.0
+    Z = np.exp(-1j * w * t[m])
+    u = np.array([2.0 * np.mean(np.asarray(ts[f"cmd_{s}"])[m] * Z) for s in rig.SURFACES])
+    d = np.array([Ga[ai.index(s)] @ u for s in rig.SURFACES])          # applied deflections
+    mix = abs(a_l @ d) / abs(a_s @ d) / rho_g
+    sg, las = vals["sg01_rms_reduction_pct"][0], vals["laser_rms_reduction_pct"][0]
+    assert mix > 1.1 and las > sg
+    assert abs(las - sg * mix) < 0.1 * las, (sg, las, mix)
