@@ -31,8 +31,8 @@ from gustcli.errors import IdentificationError, InputError
 from gustcli.ident.delay import estimate_delays, shift_inputs
 from gustcli.ident.freqresp import freqresp_ss
 from gustcli.ident.pem import ModalModel, fit_linear_part, fit_percent, modal_to_ss, pem_refine, simulate_modal
-from gustcli.ident.subspace import (default_horizon, moesp_observability, select_order, state_regression_fit,
-                                   subspace_fit)
+from gustcli.ident.subspace import (default_horizon, hankel_lq, observability_from_lq, select_order,
+                                   state_regression_fit, subspace_fit)
 
 __all__ = ["IdentifiedModel", "identify_run", "simulate_model", "fit_percent", "max_supported_order", "horizon_for"]
 
@@ -142,6 +142,13 @@ def _simulate_ss(A, B, C, D, ud, x0=None):
     return xi_y
 
 
+def _median(x):
+    """``np.median`` of a 1-D array without its masked-array check (whose ``numpy.ma`` import costs 30 ms)."""
+    k = x.size
+    part = np.partition(x, [(k - 1) // 2, k // 2])
+    return float(0.5 * (part[(k - 1) // 2] + part[k // 2]))
+
+
 def _blas_threads(n):
     """Context limiting BLAS threads to ``n`` (threadpoolctl if available; no-op otherwise).
 
@@ -182,7 +189,7 @@ def _check_inputs(t, u, y, order, max_delay, holdout, delays, max_order, dt_tole
     if not (np.isfinite(dt_tolerance) and 0 <= float(dt_tolerance) < 0.5):
         raise InputError(f"dt_tolerance must be in [0, 0.5); got {dt_tolerance!r}")
     dtv = np.diff(t)
-    dt = float(np.median(dtv))
+    dt = _median(dtv)
     if not dt > 0 or np.any(np.abs(dtv - dt) > float(dt_tolerance) * dt):
         i = int(np.flatnonzero(np.abs(dtv - dt) > float(dt_tolerance) * dt)[0]) if dt > 0 else 0
         raise InputError(f"t is not uniformly sampled (step {dtv[i]:g} s at sample {i + 1}, "
@@ -214,6 +221,7 @@ def _check_inputs(t, u, y, order, max_delay, holdout, delays, max_order, dt_tole
     return t, u, y, dt
 
 
+SHORT_RECORD = 5000  # [samples] estimation parts up to this search the block rows and use the exact LQ
 UNSTABLE_MARGIN = 10.0  # [percentage points] an unstable model must gain over the best stable one
 _FT_MODES = {"auto": "auto", "yes": "yes", "no": "no", True: "yes", False: "no"}
 _INITS = {"moesp": ("moesp",), "cva": ("cva",), "n4sid": ("n4sid",),
@@ -441,22 +449,37 @@ def _est_cost(mod, ue, ye):
     return np.sum((ye - simulate_modal(mod, ue)) ** 2, axis=0)
 
 
-def _initial_model(ue, ye, n, s, weightings, ft, stabilise, Us_cache, score=None):
+def _observability(ue, ye, s, w, cache):
+    """Observability basis of weighting ``w`` at ``s`` block rows; one LQ per ``cache`` (one per horizon)."""
+    if "lq" not in cache:
+        cache["lq"] = hankel_lq(ue, ye, s)
+    if w not in cache:
+        cache[w] = observability_from_lq(cache["lq"], w)
+    return cache[w]
+
+
+def _initial_model(ue, ye, n, s, weightings, ft, stabilise, cache, score=None):
     """Subspace models for each weighting; returns (best model, its weighting, all costs).
 
-    ``score(mod)`` (smaller is better) ranks the candidates; default the
-    estimation-data output error.
+    ``cache`` holds this horizon's LQ factor and observability bases (shared by
+    the weightings, the state regressions and later calls).  ``score(mod)``
+    (smaller is better) ranks the candidates; default the estimation-data
+    output error.
     """
     best, best_w, costs = None, None, {}
     for w in weightings:
         try:
             if w.endswith("-states"):
+                # short records: the state sequence from the exact LQ (Householder QR, cheap there); the
+                # Gram/Cholesky factor's sqrt(eps) accuracy moved the robot arm's delay refinement.  Long
+                # records (n_est > SHORT_RECORD): the Gram factor, whose error averages out
+                key = "lq_qr" if ue.shape[0] <= SHORT_RECORD else "lq"
+                if key not in cache:
+                    cache[key] = hankel_lq(ue, ye, s, method="qr" if key == "lq_qr" else "gram")
                 mod = state_regression_fit(ue, ye, n, s, feedthrough=ft, stabilise=stabilise,
-                                           weighting=w.removesuffix("-states"))
+                                           weighting=w.removesuffix("-states"), lq=cache[key])
             else:
-                if w not in Us_cache:
-                    Us_cache[w] = moesp_observability(ue, ye, s, weighting=w)
-                Us, sv = Us_cache[w]
+                Us, sv = _observability(ue, ye, s, w, cache)
                 mod = subspace_fit(ue, ye, n, Us, sv, feedthrough=ft, stabilise=stabilise)
         except (IdentificationError, np.linalg.LinAlgError):
             continue
@@ -572,7 +595,7 @@ def _identify(t, u, y, dt, order, max_delay, holdout, delays, pem, max_order, ho
 
     weightings = _INITS[init]
     horizons = [s]
-    if len(weightings) > 1 and horizon is None and n_est <= 5000:
+    if len(weightings) > 1 and horizon is None and n_est <= SHORT_RECORD:
         # short records: the estimate depends on the block rows; search s .. 2 s (long records: it does not)
         horizons = sorted({h for h in (s, int(1.25 * s), int(1.5 * s), int(1.75 * s), 2 * s)
                            if horizon_for(n_max, m, p, n_est, h) is not None})
@@ -583,11 +606,10 @@ def _identify(t, u, y, dt, order, max_delay, holdout, delays, pem, max_order, ho
         yk = ys[k0:]
         ue, ye = ud[:n_est], yk[:n_est]
         val = slice(n_est, N) if n_est < N else slice(0, N)
-        cache = {}
+        caches = {h: {} for h in horizons}  # per horizon: LQ factor and observability bases
+        cache = caches[s]
         if n_fixed is None:
-            if "moesp" not in cache:
-                cache["moesp"] = moesp_observability(ue, ye, s)
-            Us, sv = cache["moesp"]
+            Us, sv = _observability(ue, ye, s, "moesp", cache)
             tol = 1.0
             if diagnostics and n_est < N:
                 # noisy records: 1 point can be most of what is left to explain; the tolerance is at
@@ -606,18 +628,16 @@ def _identify(t, u, y, dt, order, max_delay, holdout, delays, pem, max_order, ho
         cands = []
         score = None
         if len(weightings) > 1 and n_est < N:  # several initialisations: rank by the validation fit
-            from gustcli.ident.validate import compare_fit
+            from gustcli.ident.validate import modal_compare_fit
 
             def score(mm):  # the reported criterion: MATLAB compare, x0 estimated at the validation start
-                Am, Bm, Cm, Dm, _ = modal_to_ss(mm)
                 with np.errstate(over="ignore", invalid="ignore"):
-                    fv = compare_fit(Am, Bm, Cm, Dm, np.zeros(m, int), np.zeros(m), mm.off, ud, yk, n_est)[0]
+                    fv = modal_compare_fit(mm, ud, yk, n_est)
                 return -float(np.mean(fv)) if np.all(np.isfinite(fv)) else np.inf
         mod, w_used, costs = None, None, {}
         for sh in horizons:  # block rows chosen by the data too (same criterion)
-            sub = {} if sh != s else cache
             try:
-                mh, wh, ch = _initial_model(ue, ye, n, sh, weightings, ft, True, sub, score)
+                mh, wh, ch = _initial_model(ue, ye, n, sh, weightings, ft, True, caches[sh], score)
             except IdentificationError:
                 continue
             costs.update({f"{k}@{sh}": v for k, v in ch.items()})
@@ -628,12 +648,11 @@ def _identify(t, u, y, dt, order, max_delay, holdout, delays, pem, max_order, ho
             raise IdentificationError(f"no subspace model of order {n} could be fitted")
         cands.append(("stabilised", mod))
         if allow_unstable:
-            raw, _, _ = _initial_model(ue, ye, n, int(w_used.split("@")[1]), (w_used.split("@")[0],), ft, False, {})
+            sw = int(w_used.split("@")[1])
+            raw, _, _ = _initial_model(ue, ye, n, sw, (w_used.split("@")[0],), ft, False, caches.setdefault(sw, {}))
             if np.any(np.abs(raw.lam) >= 1.0):
                 cands.append(("unstable", raw))
-        if "moesp" not in cache:
-            cache["moesp"] = moesp_observability(ue, ye, s)
-        sv = cache["moesp"][1]
+        sv = _observability(ue, ye, s, "moesp", cache)[1]
         entries = []  # (validation fit, stable, model, subspace fit, pem info, pem used, tag)
 
         def vfit(mm):

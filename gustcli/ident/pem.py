@@ -17,8 +17,9 @@ from the PEM parameter vector and Jacobian (:func:`_pack`, :func:`_jacobian_t`).
 columns of the inputs marked True are parameters (the others are 0), so a
 model can be strictly proper from some inputs and direct from others.
 
-Each mode is simulated with one first-order ``scipy.signal.lfilter`` call
-over the whole record (no Python loop per sample).  The prediction-error
+Each mode is simulated with one first-order recursion over the whole record
+(:func:`gustcli.ident.recursion.first_order`, a banded LAPACK solve; no Python
+loop per sample).  The prediction-error
 method (PEM) minimises the simulation (output) error -- the maximum-likelihood
 criterion for white output noise (Ljung 1999, sec. 7.2) -- with
 Levenberg-Marquardt (normal equations; optionally
@@ -34,9 +35,9 @@ import warnings
 
 import numpy as np
 import scipy.linalg
-from scipy import optimize, signal
 
 from gustcli.errors import IdentificationError, InputError
+from gustcli.ident.recursion import first_order
 
 __all__ = [
     "ModalModel",
@@ -240,8 +241,8 @@ def modal_from_ss(A, B, C, D, u, y, *, feedthrough=True, stabilise=True):
 
 
 def _filt(lam, v):
-    """``out[k] = sum_{l<k} lam^(k-1-l) v[l]`` along axis -1 (one lfilter)."""
-    return signal.lfilter([0.0, 1.0], [1.0, -lam], v, axis=-1)
+    """``out[k] = sum_{l<k} lam^(k-1-l) v[l]`` along axis -1 (one banded solve)."""
+    return first_order(lam, v)
 
 
 def _powers(lam, T):
@@ -291,6 +292,165 @@ def _design_linear_t(lam, pair, ct, u, feedthrough=True):
     k += nD
     Pt[k + np.arange(p), np.arange(p)] = 1.0  # output offsets
     return Pt.reshape(nb, p * T)
+
+
+def _linear_normal_equations(lam, pair, ct, u, y, feedthrough=True):
+    """``(Pt Pt^T, Pt y)`` of :func:`_design_linear_t` without forming ``Pt``.
+
+    Every regressor is, at output ``q``, a combination of a few real signals
+    ``S`` (per mode: ``Re, Im`` of the filtered inputs and of ``lam^k``; the
+    inputs for ``D``; a constant): ``Pt[r, q] = Coef[r, q] @ S``.  So
+    ``Pt Pt^T = sum_q Coef_q (S S^T) Coef_q^T`` and ``Pt y = sum_q Coef_q (S y_q)``
+    -- one ``(ns, T)`` Gram product instead of ``p`` times as many rows.
+
+    Returns
+    -------
+    G : ndarray, shape (nb, nb)
+    g : ndarray, shape (nb,)
+    """
+    T, m = u.shape
+    p = ct.shape[0]
+    uT = u.T
+    jd = np.flatnonzero(ft_mask(feedthrough, m))
+    sig = []  # real signals, each (k, T)
+    blocks = []  # (row offset, rows, signal offset, coef (rows, p, k))
+    r = ns = 0
+    for i, (li, pr) in enumerate(zip(lam, pair)):
+        ci = ct[:, i]
+        if pr:
+            F = _filt(li, uT.astype(complex))  # (m, T)
+            gi = _powers(li, T)
+            sig += [F.real, F.imag, gi.real[None], gi.imag[None]]
+            C = np.zeros((2 * m + 2, p, 2 * m + 2))
+            a, b = ci.real, ci.imag
+            j = np.arange(m)
+            C[j, :, j] = 2 * a  # Re bt_j: 2 Re(c F_j) = 2 Re c Re F_j - 2 Im c Im F_j
+            C[j, :, m + j] = -2 * b
+            C[m + j, :, j] = -2 * b  # Im bt_j: -2 Im(c F_j)
+            C[m + j, :, m + j] = -2 * a
+            C[2 * m, :, 2 * m], C[2 * m, :, 2 * m + 1] = 2 * a, -2 * b  # Re xi0
+            C[2 * m + 1, :, 2 * m], C[2 * m + 1, :, 2 * m + 1] = -2 * b, -2 * a  # Im xi0
+            blocks.append((r, 2 * m + 2, ns, C))
+            r += 2 * m + 2
+            ns += 2 * m + 2
+        else:
+            F = _filt(li.real, uT)
+            sig += [F, _powers(li.real, T).real[None]]
+            C = np.zeros((m + 1, p, m + 1))
+            C[np.arange(m + 1), :, np.arange(m + 1)] = ci.real[None, :]
+            blocks.append((r, m + 1, ns, C))
+            r += m + 1
+            ns += m + 1
+    nD = p * jd.size
+    if jd.size:
+        sig.append(uT[jd])
+        C = np.zeros((nD, p, jd.size))
+        for q in range(p):
+            C[q * jd.size + np.arange(jd.size), q, np.arange(jd.size)] = 1.0
+        blocks.append((r, nD, ns, C))
+        r += nD
+        ns += jd.size
+    sig.append(np.ones((1, T)))
+    C = np.zeros((p, p, 1))
+    C[np.arange(p), np.arange(p), 0] = 1.0  # output offsets
+    blocks.append((r, p, ns, C))
+    return _factored_gram(sig, blocks, r + p, ns + 1, p, y)
+
+
+def _factored_gram(sig, blocks, nb, ns, p, y):
+    """``(P P^T, P y)`` for regressors ``P[r, q] = Coef[r, q] @ S`` given as signal and coefficient blocks.
+
+    ``sig``: list of real ``(k, T)`` signal blocks stacked into ``S`` (ns, T);
+    ``blocks``: ``(row offset, rows, signal offset, coef (rows, p, k))``;
+    ``y``: (T, p).  ``P P^T = sum_q Coef_q (S S^T) Coef_q^T``.
+    """
+    S = np.vstack(sig)
+    Coef = np.zeros((nb, p, ns))
+    for r0, nr, s0, C in blocks:
+        Coef[r0:r0 + nr, :, s0:s0 + C.shape[2]] = C
+    SS = S @ S.T
+    Sy = S @ y  # (ns, p)
+    G = np.zeros((nb, nb))
+    g = np.zeros(nb)
+    for q in range(p):
+        Cq = Coef[:, q, :]
+        G += Cq @ SS @ Cq.T
+        g += Cq @ Sy[:, q]
+    return G, g
+
+
+def _jacobian_gram(mod, u, r):
+    """``(J^T J, J^T r)`` of :func:`_jacobian_t` without forming the ``(ntheta, p T)`` Jacobian.
+
+    Same factorisation as :func:`_linear_normal_equations`: per pair the rows are
+    combinations of ``Re, Im`` of ``d xi/d mu``, the filtered inputs, ``xi`` and
+    ``lam^k``; the ``ct`` rows act on one output each.  ``r`` is the residual
+    stacked output by output, shape (p T,).
+    """
+    T, m = u.shape
+    p = mod.ct.shape[0]
+    uT = u.T
+    jd = np.flatnonzero(ft_mask(mod.feedthrough, m))
+    sig, blocks = [], []
+    rr = ns = 0
+    jm = np.arange(m)
+    qp = np.arange(p)
+    for i, pr in enumerate(mod.pair):
+        li = mod.lam[i]
+        ci = mod.ct[:, i]
+        if pr:
+            F = _filt(li, uT.astype(complex))  # (m, T): d xi / d bt_j
+            g = _powers(li, T)  # d xi / d xi0
+            xi = mod.bt[i] @ F + mod.xi0[i] * g
+            dxi = li * _filt(li, xi)  # d xi / d mu, mu = log lam
+            sig += [dxi.real[None], dxi.imag[None], F.real, F.imag, xi.real[None], xi.imag[None],
+                    g.real[None], g.imag[None]]
+            k = 2 * m + 6
+            nr = 2 + 2 * m + 2 * p + 2
+            a, b = ci.real, ci.imag
+            C = np.zeros((nr, p, k))
+            C[0, :, 0], C[0, :, 1] = 2 * a, -2 * b  # mu_r: 2 Re(c dxi)
+            C[1, :, 0], C[1, :, 1] = -2 * b, -2 * a  # mu_i: -2 Im(c dxi)
+            C[2 + jm, :, 2 + jm] = 2 * a  # Re bt_j
+            C[2 + jm, :, 2 + m + jm] = -2 * b
+            C[2 + m + jm, :, 2 + jm] = -2 * b  # Im bt_j
+            C[2 + m + jm, :, 2 + m + jm] = -2 * a
+            C[2 + 2 * m + qp, qp, 2 + 2 * m] = 2.0  # Re ct_q: 2 Re xi at output q
+            C[2 + 2 * m + p + qp, qp, 2 + 2 * m + 1] = -2.0  # Im ct_q: -2 Im xi
+            o = 2 + 2 * m + 2 * p
+            C[o, :, k - 2], C[o, :, k - 1] = 2 * a, -2 * b  # Re xi0
+            C[o + 1, :, k - 2], C[o + 1, :, k - 1] = -2 * b, -2 * a  # Im xi0
+        else:
+            lr = li.real
+            cr = ci.real
+            F = _filt(lr, uT)
+            g = _powers(lr, T).real
+            xi = mod.bt[i].real @ F + mod.xi0[i].real * g
+            dxi = _filt(lr, xi)
+            sig += [dxi[None], F, xi[None], g[None]]
+            k = m + 3
+            nr = 1 + m + p + 1
+            C = np.zeros((nr, p, k))
+            C[0, :, 0] = cr
+            C[1 + jm, :, 1 + jm] = cr[None, :]
+            C[1 + m + qp, qp, 1 + m] = 1.0
+            C[1 + m + p, :, k - 1] = cr
+        blocks.append((rr, nr, ns, C))
+        rr += nr
+        ns += k
+    if jd.size:
+        sig.append(uT[jd])
+        C = np.zeros((p * jd.size, p, jd.size))
+        for q in range(p):
+            C[q * jd.size + np.arange(jd.size), q, np.arange(jd.size)] = 1.0
+        blocks.append((rr, p * jd.size, ns, C))
+        rr += p * jd.size
+        ns += jd.size
+    sig.append(np.ones((1, T)))
+    C = np.zeros((p, p, 1))
+    C[qp, qp, 0] = 1.0
+    blocks.append((rr, p, ns, C))
+    return _factored_gram(sig, blocks, rr + p, ns + 1, p, r.reshape(p, T).T)
 
 
 def _unpack_linear(theta, pair, m, p, feedthrough=True):
@@ -345,9 +505,9 @@ def fit_linear_part(lam, pair, ct, u, y, *, feedthrough=True):
     """
     T, m = u.shape
     p = y.shape[1]
-    Pt = _design_linear_t(lam, pair, ct, u, feedthrough)
+    G, g = _linear_normal_equations(lam, pair, ct, u, y, feedthrough)
     # normal equations (small Gram matrix; lstsq tolerates rank deficiency)
-    theta = np.linalg.lstsq(Pt @ Pt.T, Pt @ y.T.reshape(-1), rcond=1e-13)[0]
+    theta = np.linalg.lstsq(G, g, rcond=1e-13)[0]
     bt, xi0, D, off = _unpack_linear(theta, pair, m, p, feedthrough)
     return ModalModel(lam=lam.copy(), pair=pair.copy(), bt=bt, ct=ct.copy(), D=D, xi0=xi0, off=off,
                       feedthrough=feedthrough)
@@ -538,12 +698,13 @@ def _jacobian_t(mod, u):
     return Jt.reshape(nth, p * T)
 
 
-def _levenberg_marquardt(resid, jac_t, th, *, max_iter, ftol, lam0=1e-3):
+def _levenberg_marquardt(resid, normal, th, *, max_iter, ftol, lam0=1e-3):
     """Levenberg-Marquardt with Marquardt diagonal scaling on the normal equations.
 
-    Solves ``(J^T J + lam diag(J^T J)) delta = -J^T r`` (Marquardt 1963); the
-    Gram matrix is one BLAS product, far cheaper than MINPACK's column-pivoted
-    QR of the tall Jacobian.  Returns ``(theta, cost, n_iter, n_fev, message)``.
+    Solves ``(J^T J + lam diag(J^T J)) delta = -J^T r`` (Marquardt 1963);
+    ``normal(th, r)`` returns ``(J^T J, J^T r)`` (:func:`_jacobian_gram`: a small
+    factored Gram product, far cheaper than MINPACK's column-pivoted QR of the
+    tall Jacobian).  Returns ``(theta, cost, n_iter, n_fev, message)``.
     """
     r = resid(th)
     cost = 0.5 * float(r @ r)
@@ -552,9 +713,7 @@ def _levenberg_marquardt(resid, jac_t, th, *, max_iter, ftol, lam0=1e-3):
     msg = "maximum number of iterations reached"
     it = 0
     for it in range(1, max_iter + 1):
-        Jt = jac_t(th)
-        H = Jt @ Jt.T
-        g = Jt @ r
+        H, g = normal(th, r)
         dH = np.maximum(np.diag(H), 1e-12 * max(np.max(np.diag(H)), 1e-300))
         improved = False
         for _ in range(12):
@@ -583,10 +742,16 @@ def _levenberg_marquardt(resid, jac_t, th, *, max_iter, ftol, lam0=1e-3):
     return th, cost, it, nfev, msg
 
 
-def _optimise(solver, resid, jac_t, th0, max_iter, ftol):
+def _optimise(solver, resid, jac_t, th0, max_iter, ftol, normal=None):
     """Run the chosen least-squares solver; returns (theta, cost, n_iter, n_fev, message)."""
     if solver == "normal":
-        return _levenberg_marquardt(resid, jac_t, th0, max_iter=max_iter, ftol=ftol)
+        if normal is None:
+            def normal(th, r):
+                Jt = jac_t(th)
+                return Jt @ Jt.T, Jt @ r
+        return _levenberg_marquardt(resid, normal, th0, max_iter=max_iter, ftol=ftol)
+    from scipy import optimize  # only for solver="scipy" (its import costs more than a fit)
+
     res = optimize.least_squares(resid, th0, jac=lambda th: jac_t(th).T, method="lm",
                                  max_nfev=5 * max_iter, ftol=ftol, x_scale="jac")
     return res.x, float(res.cost), int(res.njev or 0), int(res.nfev), str(res.message)
@@ -647,6 +812,9 @@ def pem_refine(mod, u, y, *, max_iter=20, ftol=1e-6, solver="normal"):
     def jac_t(th):
         return _jacobian_t(_unpack(th, pair, m, p, ft), u)
 
+    def normal(th, r):
+        return _jacobian_gram(_unpack(th, pair, m, p, ft), u, r)
+
     th0 = _pack(mod)
     r0 = resid(th0)
     cost0 = 0.5 * float(r0 @ r0)
@@ -656,7 +824,7 @@ def pem_refine(mod, u, y, *, max_iter=20, ftol=1e-6, solver="normal"):
     # near-singular damped normal equations are expected on weakly excited directions
     with np.errstate(over="ignore", invalid="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)
-        th, cost, nit, nfev, msg = _optimise(solver, resid, jac_t, th0, max_iter, ftol)
+        th, cost, nit, nfev, msg = _optimise(solver, resid, jac_t, th0, max_iter, ftol, normal)
     if not np.all(np.isfinite(th)):
         raise IdentificationError("prediction-error refinement diverged (non-finite parameters)")
     out = _unpack(th, pair, m, p, ft)

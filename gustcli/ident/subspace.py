@@ -18,8 +18,8 @@ import scipy.linalg
 from gustcli.errors import IdentificationError
 from gustcli.ident.pem import fit_linear_part, fit_percent, modal_from_ac, simulate_modal
 
-__all__ = ["block_hankel", "hankel_gram", "moesp_observability", "ac_from_observability",
-           "subspace_fit", "select_order", "default_horizon"]
+__all__ = ["block_hankel", "hankel_gram", "hankel_lq", "observability_from_lq", "moesp_observability",
+           "ac_from_observability", "subspace_fit", "select_order", "default_horizon", "state_regression_fit"]
 
 
 def default_horizon(max_order, p):
@@ -104,8 +104,12 @@ def hankel_gram(w, K, ncol, start=0):
     return R.transpose(0, 2, 1, 3).reshape(K * q, K * q)
 
 
-def moesp_observability(u, y, s, *, method="gram", weighting="moesp"):
-    """PO-MOESP: LQ of ``[U_f; U_p; Y_p; Y_f]`` and SVD of ``L32`` (or a weighted variant).
+def hankel_lq(u, y, s, *, method="gram"):
+    """Lower-triangular factor ``L`` of ``H = [U_f; U_p; Y_p; Y_f] = L Q^T`` (PO-MOESP's LQ).
+
+    Computed once per horizon and shared by every weighting
+    (:func:`observability_from_lq`) and by the state regressions
+    (:func:`state_regression_fit`).
 
     Parameters
     ----------
@@ -122,24 +126,11 @@ def moesp_observability(u, y, s, *, method="gram", weighting="moesp"):
         ``L32`` unchanged); its accuracy (``sqrt(eps)`` relative) is ample for
         the observability range and the order gap.  Falls back to ``"qr"``
         when the Gram matrix is numerically singular (noise-free data).
-    weighting : {"moesp", "cva", "n4sid"}
-        Row/column weights of the SVD (Van Overschee & De Moor 1996, sec. 4.3.4;
-        Verhaegen & Verdult 2007, sec. 9.6): ``"moesp"`` the SVD of ``L32``
-        (``Y_f`` projected on ``Z_p`` orthogonally to ``U_f``); ``"cva"``
-        the same pre-multiplied by ``W1 = (Y_f Pi_Uf^perp Y_f^T)^(-1/2)``
-        = ``(L32 L32^T + L33 L33^T)^(-1/2)`` (canonical variates);
-        ``"n4sid"`` the unweighted oblique projection ``L32 L22^(-1) Z_p``.
-        All three estimate the same observability range; which is most
-        accurate depends on the noise and the input colour.
 
     Returns
     -------
-    U : ndarray, shape (s*p, s*p)
-        Basis of the estimated observability range, best direction first
-        (left singular vectors; for ``"cva"`` multiplied by ``W1^(-1)``).
-    sv : ndarray, shape (s*p,)
-        Singular values of the weighted block divided by ``sqrt(ncol)`` (scale
-        independent of ``T``; canonical correlations for ``"cva"``).
+    dict
+        ``L`` (shape (2 s (m+p), 2 s (m+p))), ``s``, ``m``, ``p``, ``ncol`` (Hankel columns).
     """
     T, m = u.shape
     p = y.shape[1]
@@ -170,26 +161,86 @@ def moesp_observability(u, y, s, *, method="gram", weighting="moesp"):
         L = R[: H.shape[0]].T
     elif L is None:
         raise ValueError(f"method must be 'gram' or 'qr'; got {method!r}")
+    return {"L": L, "s": int(s), "m": m, "p": p, "ncol": ncol}
+
+
+def _lq_blocks(lq):
+    s, m, p = lq["s"], lq["m"], lq["p"]
     i1 = s * m
-    i2 = i1 + s * q
+    i2 = i1 + s * (m + p)
+    return lq["L"], i1, i2
+
+
+def _cva_weights(L32, L33):
+    """``W1 = (L32 L32^T + L33 L33^T)^(-1/2)`` and its inverse (canonical-variate weighting)."""
+    ev, EV = np.linalg.eigh(L32 @ L32.T + L33 @ L33.T)
+    ev = np.maximum(ev, 1e-14 * max(ev.max(), 1e-300))
+    return (EV / np.sqrt(ev)) @ EV.T, (EV * np.sqrt(ev)) @ EV.T
+
+
+def _oblique_gain(lq):
+    """``K = L32 L22^-1``: the oblique projection ``Y_f /_{U_f} Z_p = K Z_p``."""
+    L, i1, i2 = _lq_blocks(lq)
+    L22 = L[i1:i2, i1:i2]
+    return scipy.linalg.solve_triangular(L22, L[i2:, i1:i2].T, lower=True, trans="T", check_finite=False).T
+
+
+def observability_from_lq(lq, weighting="moesp"):
+    """Observability-range basis and singular values of one weighting, from :func:`hankel_lq`.
+
+    See :func:`moesp_observability` (same returns).
+    """
+    L, i1, i2 = _lq_blocks(lq)
     L32 = L[i2:, i1:i2]
     if weighting == "moesp":
         U, sv, _ = np.linalg.svd(L32, full_matrices=False)
     elif weighting == "cva":
-        L33 = L[i2:, i2:]
-        ev, EV = np.linalg.eigh(L32 @ L32.T + L33 @ L33.T)
-        ev = np.maximum(ev, 1e-14 * max(ev.max(), 1e-300))
-        Wi = (EV * np.sqrt(ev)) @ EV.T  # W1^-1
-        W = (EV / np.sqrt(ev)) @ EV.T  # W1
+        W, Wi = _cva_weights(L32, L[i2:, i2:])
         U, sv, _ = np.linalg.svd(W @ L32, full_matrices=False)
         U = Wi @ U
     elif weighting == "n4sid":
-        L22 = L[i1:i2, i1:i2]
-        Mz = scipy.linalg.solve_triangular(L22, L[i1:i2, :i2], lower=True, check_finite=False)
-        U, sv, _ = np.linalg.svd(L32 @ Mz, full_matrices=False)
+        U, sv, _ = np.linalg.svd(_oblique_gain(lq) @ L[i1:i2, :i2], full_matrices=False)
     else:
         raise ValueError(f"weighting must be 'moesp', 'cva' or 'n4sid'; got {weighting!r}")
-    return U, sv / np.sqrt(ncol)
+    return U, sv / np.sqrt(lq["ncol"])
+
+
+def moesp_observability(u, y, s, *, method="gram", weighting="moesp", lq=None):
+    """PO-MOESP: LQ of ``[U_f; U_p; Y_p; Y_f]`` and SVD of ``L32`` (or a weighted variant).
+
+    Parameters
+    ----------
+    u : ndarray, shape (T, m)
+        Delay-shifted inputs.
+    y : ndarray, shape (T, p)
+    s : int
+        Past and future horizon (block rows).
+    method : {"gram", "qr"}
+        LQ factorisation (:func:`hankel_lq`).
+    weighting : {"moesp", "cva", "n4sid"}
+        Row/column weights of the SVD (Van Overschee & De Moor 1996, sec. 4.3.4;
+        Verhaegen & Verdult 2007, sec. 9.6): ``"moesp"`` the SVD of ``L32``
+        (``Y_f`` projected on ``Z_p`` orthogonally to ``U_f``); ``"cva"``
+        the same pre-multiplied by ``W1 = (Y_f Pi_Uf^perp Y_f^T)^(-1/2)``
+        = ``(L32 L32^T + L33 L33^T)^(-1/2)`` (canonical variates);
+        ``"n4sid"`` the unweighted oblique projection ``L32 L22^(-1) Z_p``.
+        All three estimate the same observability range; which is most
+        accurate depends on the noise and the input colour.
+    lq : dict, optional
+        A :func:`hankel_lq` result for the same ``u, y, s`` (skips the factorisation).
+
+    Returns
+    -------
+    U : ndarray, shape (s*p, s*p)
+        Basis of the estimated observability range, best direction first
+        (left singular vectors; for ``"cva"`` multiplied by ``W1^(-1)``).
+    sv : ndarray, shape (s*p,)
+        Singular values of the weighted block divided by ``sqrt(ncol)`` (scale
+        independent of ``T``; canonical correlations for ``"cva"``).
+    """
+    if lq is None:
+        lq = hankel_lq(u, y, s, method=method)
+    return observability_from_lq(lq, weighting)
 
 
 def ac_from_observability(U, sv, n, p):
@@ -295,7 +346,7 @@ def select_order(u, y, U, sv, max_order, *, u_val=None, y_val=None, val_start=No
     return min(cands), scores
 
 
-def state_regression_fit(u, y, n, s, *, feedthrough=True, stabilise=True, weighting="n4sid"):
+def state_regression_fit(u, y, n, s, *, feedthrough=True, stabilise=True, weighting="n4sid", lq=None):
     """Subspace model by state-sequence regression (N4SID, Van Overschee & De Moor 1996, sec. 4.3).
 
     The oblique projection ``O = Y_f /_{U_f} Z_p`` (``Z_p = [U_p; Y_p]``) is
@@ -307,6 +358,13 @@ def state_regression_fit(u, y, n, s, *, feedthrough=True, stabilise=True, weight
     error), ``A`` and ``B`` come from the one-step state equation: less
     optimal on the estimation data, often better on new data when slow
     disturbances make the output-error fit of ``B`` over-fit.
+
+    Everything comes from the LQ factor of :func:`hankel_lq` (``H = L Q^T``):
+    ``O = K Z_p`` with ``K = L32 L22^-1``, and ``O = K [L21 L22] Q_12^T`` with
+    orthonormal ``Q_12^T``, so ``O`` has the left singular vectors ``U`` and
+    singular values ``S`` of the small ``K [L21 L22]``; the states are
+    ``X = S^(1/2) V^T = S^(-1/2) U^T O`` -- ``O`` and the Hankel matrices are
+    never formed.
 
     Parameters
     ----------
@@ -321,6 +379,8 @@ def state_regression_fit(u, y, n, s, *, feedthrough=True, stabilise=True, weight
     weighting : {"n4sid", "cva"}
         SVD of ``O`` itself, or of ``W1 O`` with ``W1 = (Y_f Pi_Uf^perp Y_f^T)^(-1/2)``
         (canonical variates; the states are then ``S^(1/2) V^T`` of that SVD).
+    lq : dict, optional
+        A :func:`hankel_lq` result for the same ``u, y, s``.
 
     Returns
     -------
@@ -331,28 +391,24 @@ def state_regression_fit(u, y, n, s, *, feedthrough=True, stabilise=True, weight
 
     T, m = u.shape
     p = y.shape[1]
-    ncol = T - 2 * s + 1
-    if ncol < 2 * s * (m + p):
-        raise IdentificationError(f"too few samples for subspace identification: {T} samples, horizon {s}")
-    Uf = block_hankel(u, s, s, ncol)
-    Zp = np.vstack([block_hankel(u, 0, s, ncol), block_hankel(y, 0, s, ncol)])
-    Yf = block_hankel(y, s, s, ncol)
-
-    def perp(M):  # M Pi_Uf^perp (rows of M with the Uf row space removed)
-        return M - np.linalg.lstsq(Uf.T, M.T, rcond=None)[0].T @ Uf
-
-    Zq = perp(Zp)
-    Yq = perp(Yf)
-    K = np.linalg.lstsq(Zq.T, Yq.T, rcond=None)[0].T  # Yf_perp Zq^+  (oblique projection gain)
-    O = K @ Zp
+    if lq is None:
+        lq = hankel_lq(u, y, s)
+    L, i1, i2 = _lq_blocks(lq)
+    ncol = lq["ncol"]
+    K = _oblique_gain(lq)  # (s p, s q)
     if weighting == "cva":
-        ev, EV = np.linalg.eigh(Yq @ Yq.T)
-        ev = np.maximum(ev, 1e-14 * max(ev.max(), 1e-300))
-        O = ((EV / np.sqrt(ev)) @ EV.T) @ O
+        K = _cva_weights(L[i2:, i1:i2], L[i2:, i2:])[0] @ K
     elif weighting != "n4sid":
         raise ValueError(f"weighting must be 'n4sid' or 'cva'; got {weighting!r}")
-    Uo, so, Vt = np.linalg.svd(O, full_matrices=False)
-    X = np.sqrt(so[:n])[:, None] * Vt[:n]  # (n, ncol): states at samples s .. s+ncol-1
+    Uo, so, _ = np.linalg.svd(K @ L[i1:i2, :i2], full_matrices=False)
+    if n > so.size or so[n - 1] <= 0:
+        raise IdentificationError(f"state regression of order {n}: rank-deficient oblique projection")
+    Gx = (Uo[:, :n] / np.sqrt(so[:n])[None]).T @ K  # (n, s q): X = Gx Z_p
+    Gu = Gx[:, :s * m].reshape(n, s, m)
+    Gy = Gx[:, s * m:].reshape(n, s, p)
+    X = np.zeros((n, ncol))
+    for i in range(s):  # Z_p block row i holds u[i + c], y[i + c]
+        X += Gu[:, i] @ u[i:i + ncol].T + Gy[:, i] @ y[i:i + ncol].T
     uk = u[s:s + ncol].T
     yk = y[s:s + ncol].T
     R = np.vstack([X[:, :-1], uk[:, :-1]])

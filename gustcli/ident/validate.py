@@ -21,12 +21,20 @@ import numpy as np
 from gustcli.errors import InputError
 from gustcli.ident.delay import shift_inputs
 from gustcli.ident.pem import fit_percent
+from gustcli.ident.recursion import all_pole, first_order
+from gustcli.ident.subspace import hankel_gram
 
-__all__ = ["free_response", "simulate_ss", "compare_fit", "fir_ceiling", "pole_report"]
+__all__ = ["free_response", "simulate_ss", "compare_fit", "modal_compare_fit", "fir_ceiling", "pole_report"]
 
 
 def simulate_ss(A, B, C, D, ud, x0=None):
     """Simulate ``x[k+1] = A x + B ud[k]``, ``y = C x + D ud[k]`` from ``x0`` (default 0).
+
+    Diagonalises ``A = V diag(lam) V^-1`` and runs one first-order recursion per
+    eigenvalue (:func:`gustcli.ident.recursion.first_order`); a defective or
+    badly conditioned ``A`` (``cond(V) > 1e6``) falls back to
+    ``scipy.signal.dlsim`` (imported only then: the import costs more than a
+    fit).
 
     Parameters
     ----------
@@ -39,25 +47,56 @@ def simulate_ss(A, B, C, D, ud, x0=None):
     -------
     y : ndarray, shape (T, p)
     """
-    from scipy import signal
-
+    A, B, C, D = (np.asarray(M, float) for M in (A, B, C, D))
+    ud = np.asarray(ud, float)
     n = A.shape[0]
     if n == 0:
         return ud @ D.T
     x0 = np.zeros(n) if x0 is None else np.asarray(x0, float)
-    _, y, _ = signal.dlsim((A, B, C, D, 1.0), ud, x0=x0)
-    return np.atleast_2d(y.reshape(ud.shape[0], -1))
+    T = ud.shape[0]
+    with np.errstate(all="ignore"):
+        lam, V = np.linalg.eig(A)
+        ok = np.all(np.isfinite(V)) and np.linalg.cond(V) <= 1e6
+    if not ok:
+        from scipy import signal
+
+        _, y, _ = signal.dlsim((A, B, C, D, 1.0), ud, x0=x0)
+        return np.atleast_2d(y.reshape(T, -1))
+    Vi = np.linalg.inv(V)
+    w = Vi @ B.astype(complex) @ ud.T  # (n, T) modal inputs
+    xi0 = Vi @ x0.astype(complex)
+    xi = np.empty((n, T), complex)
+    for i in range(n):
+        xi[i] = first_order(lam[i], w[i]) + xi0[i] * _powers(lam[i], T)
+    return ((C @ V) @ xi).real.T + ud @ D.T
+
+
+def _powers(lam, T):
+    """``lam**k`` for ``k = 0 .. T-1`` (``exp(k log lam)``)."""
+    return np.exp(np.arange(T) * np.log(complex(lam)))
 
 
 def free_response(A, C, T):
-    """``O[k] = C A^k`` for ``k = 0 .. T-1``, shape (T, p, n)."""
+    """``O[k] = C A^k`` for ``k = 0 .. T-1``, shape (T, p, n).
+
+    By doubling: ``O[k0 + j] = O[j] A^k0`` for the next ``k0`` samples, then
+    ``A^k0 -> A^(2 k0)`` -- ``log2 T`` batched products instead of ``T``.
+    """
+    A = np.asarray(A, float)
     n = A.shape[0]
     p = C.shape[0]
     O = np.empty((T, p, n))
-    M = C.copy()
-    for k in range(T):  # T matrix products of (p, n) x (n, n): no eigen-decomposition needed
-        O[k] = M
-        M = M @ A
+    if T == 0:
+        return O
+    O[0] = C
+    P = A.copy()
+    k = 1
+    with np.errstate(over="ignore", invalid="ignore"):  # an unstable A overflows, as the recursion would
+        while k < T:
+            h = min(k, T - k)
+            np.matmul(O[:h], P, out=O[k:k + h])
+            P = P @ P
+            k += h
     return O
 
 
@@ -106,6 +145,54 @@ def compare_fit(A, B, C, D, delay, u_mean, y_mean, u, y, start):
     return fit_percent(yv, yh), fit_percent(yv, y0), x0
 
 
+def modal_compare_fit(mod, ud, y, start):
+    """:func:`compare_fit` of a :class:`gustcli.ident.pem.ModalModel` on delay-shifted data.
+
+    The same criterion (zero-state simulation from ``start`` plus the free
+    response of a least-squares initial state, outputs weighted by 1/std,
+    ``mod.off`` as the output equilibrium) computed in the modal coordinates:
+    the free response of mode ``i`` is ``ct_i lam_i^k``, so no state-space
+    simulation or matrix powers are needed.
+
+    Parameters
+    ----------
+    mod : ModalModel
+    ud : ndarray, shape (T, m)
+        Delay-shifted inputs (the model's units).
+    y : ndarray, shape (T, p)
+    start : int
+        First validation sample.
+
+    Returns
+    -------
+    fit : ndarray, shape (p,)
+        Fit [%] with the estimated initial state.
+    """
+    from dataclasses import replace
+
+    from gustcli.ident.pem import simulate_modal
+
+    udv = ud[start:]
+    yv = y[start:] - mod.off[None]
+    Nv, p = yv.shape
+    zero = replace(mod, xi0=np.zeros_like(mod.xi0), off=np.zeros(p))
+    y0 = simulate_modal(zero, udv)
+    cols = []
+    for i, pr in enumerate(mod.pair):
+        g = mod.ct[:, i][None, :] * _powers(mod.lam[i], Nv)[:, None]  # (Nv, p)
+        cols += [2.0 * g.real, -2.0 * g.imag] if pr else [g.real]
+    if not cols:
+        return fit_percent(yv, y0)
+    O = np.stack(cols, axis=-1)  # (Nv, p, nx): response to each real coordinate of xi0
+    w = 1.0 / np.maximum(yv.std(axis=0), np.finfo(float).tiny)
+    Ow = (O * w[None, :, None]).reshape(Nv * p, -1)
+    r = ((yv - y0) * w[None]).reshape(-1)
+    x0 = np.linalg.lstsq(Ow, r, rcond=None)[0]
+    if not np.all(np.isfinite(x0)):
+        x0 = np.zeros(O.shape[-1])
+    return fit_percent(yv, y0 + O @ x0)
+
+
 def _lagged(x, rows, L, first):
     """Regressor block ``x[rows - l]`` for ``l = first .. first+L-1`` (zeros before the record)."""
     idx = rows[:, None] - np.arange(first, first + L)[None, :]
@@ -124,7 +211,9 @@ def fir_ceiling(u, y, start, *, delay=None, length=None, arx_orders=(10, 40, 80)
     simulated from the input (kept only if the denominator is stable).  The
     ARX captures slow modes a short FIR cannot; high orders are needed
     because the equation-error fit of lightly damped modes from noisy data is
-    biased at low order.
+    biased at low order.  All normal equations are sub-blocks of one lagged
+    Gram matrix of ``[u, y]`` (:func:`gustcli.ident.subspace.hankel_gram`),
+    built without forming the regressors.
 
     Parameters
     ----------
@@ -147,7 +236,6 @@ def fir_ceiling(u, y, start, *, delay=None, length=None, arx_orders=(10, 40, 80)
         FIR length used.
     """
     import scipy.linalg
-    from scipy import signal
 
     u = np.asarray(u, float)
     y = np.asarray(y, float)
@@ -158,34 +246,69 @@ def fir_ceiling(u, y, start, *, delay=None, length=None, arx_orders=(10, 40, 80)
     uc = u - u.mean(axis=0)
     if delay is not None:
         uc = shift_inputs(uc, np.asarray(delay, int))
-    rows = np.arange(start, T)
-    Phi = np.hstack([_lagged(uc, rows, L, 0).reshape(Nv, L * m), np.ones((Nv, 1))])
-    yv = y[start:]
-    G = Phi.T @ Phi
-    G[np.diag_indices_from(G)] += 1e-10 * np.trace(G) / G.shape[0]
-    th = scipy.linalg.solve(G, Phi.T @ yv, assume_a="pos", check_finite=False)
-    best = fit_percent(yv, Phi @ th)
-    yc = y - y[start:].mean(axis=0)
-    for na in arx_orders:
-        if na < 1 or 4 * (na + (na + 1) * m) > Nv:
-            continue
-        U = _lagged(uc, rows, na + 1, 0).reshape(Nv, -1)  # (Nv, (na+1) m): lag-major
+    yc = y - y[start:].mean(axis=0)  # centred on the validation mean: the FIR's constant is then ~0
+    nas = [int(na) for na in arx_orders if na >= 1 and 4 * (na + (na + 1) * m) <= Nv]
+    lmax = max([L - 1] + nas)
+    q = m + p
+    if start >= lmax:  # every lag inside the record: one Gram matrix, G[(l, a), (l', b)] = sum_k w[k-l, a] w[k-l', b]
+        w = np.hstack([uc, yc])
+        K = lmax + 1
+        Gh = hankel_gram(w, K, Nv, start=start - lmax).reshape(K, q, K, q)[::-1, :, ::-1, :].reshape(K * q, K * q)
+        csum = np.vstack([np.zeros((1, q)), np.cumsum(w, axis=0)])
+        lag_sum = np.array([csum[T - l] - csum[start - l] for l in range(K)]).reshape(-1)  # sum_k w[k-l]
+
+        def gram(idx, target):
+            return Gh[np.ix_(idx, idx)], Gh[idx, target]
+    else:  # short estimation part: explicit regressors with zeros before the record
+        rows = np.arange(start, T)
+        W = _lagged(np.hstack([uc, yc]), rows, lmax + 1, 0).reshape(Nv, -1)  # column l*q + a
+        Gh = W.T @ W
+        lag_sum = W.sum(axis=0)
+
+        def gram(idx, target):
+            return Gh[np.ix_(idx, idx)], Gh[idx, target]
+
+    def solve(G, g):
+        G = G.copy()
+        G[np.diag_indices_from(G)] += 1e-10 * np.trace(G) / G.shape[0]
+        return scipy.linalg.solve(G, g, assume_a="pos", check_finite=False)
+
+    best = np.empty(p)
+    # FIR: u lags 0..L-1 and a constant (the constant's rows from the lagged column sums)
+    ui = np.array([l * q + j for l in range(L) for j in range(m)])
+    for i in range(p):
+        Gu, gu = gram(ui, m + i)
+        G = np.block([[Gu, lag_sum[ui][:, None]], [lag_sum[ui][None, :], np.array([[float(Nv)]])]])
+        th = solve(G, np.r_[gu, lag_sum[m + i]])
+        yf = _lag_combination(uc, th[:-1].reshape(L, m), start) + th[-1]
+        best[i] = fit_percent(yc[start:, i], yf)[0]
+    for na in nas:
+        uj = np.array([l * q + j for l in range(na + 1) for j in range(m)])  # lag-major, as b[l, j]
         for i in range(p):
-            Yl = _lagged(yc[:, i:i + 1], rows, na, 1).reshape(Nv, na)
-            X = np.hstack([Yl, U])
-            G = X.T @ X
-            G[np.diag_indices_from(G)] += 1e-10 * np.trace(G) / G.shape[0]
+            yi = np.array([l * q + m + i for l in range(1, na + 1)])
+            idx = np.r_[yi, uj]
             try:  # normal equations: ~20x faster than lstsq for these tall, well-posed problems
-                c = scipy.linalg.solve(G, X.T @ yc[start:, i], assume_a="pos", check_finite=False)
+                c = solve(*gram(idx, m + i))
             except (np.linalg.LinAlgError, ValueError):
                 continue
             a = np.r_[1.0, -c[:na]]
-            if np.any(np.abs(np.roots(a)) >= 1.0):
+            if not np.all(np.isfinite(a)) or np.any(np.abs(np.roots(a)) >= 1.0):
                 continue
             b = c[na:].reshape(na + 1, m)
-            ysim = sum(signal.lfilter(b[:, j], a, uc[:, j])[start:] for j in range(m))
+            ysim = all_pole(a, _lag_combination(uc, b, 0))[start:]  # lfilter(b_j, a, u_j) summed over j
             best[i] = max(best[i], fit_percent(yc[start:, i], ysim)[0])
     return best, L
+
+
+def _lag_combination(x, b, start):
+    """``sum_l b[l] . x[k - l]`` for ``k = start .. T-1`` (zeros before the record), shape (T - start,)."""
+    T = x.shape[0]
+    out = np.zeros(T - start)
+    for l in range(b.shape[0]):
+        lo = max(start, l)
+        if lo < T:
+            out[lo - start:] += x[lo - l:T - l] @ b[l]
+    return out
 
 
 def pole_report(A, dt, n_samples):

@@ -16,17 +16,87 @@ __all__ = ["identify_dataset", "identify", "identify_file", "sindy", "identify_s
 
 def _load(value, name, dt_tolerance=1e-6):
     """A data file or an upstream table → TimeSeriesData."""
-    from ..artefacts import Table, read_timeseries, timeseries_from_frame
+    from ..artefacts import Table, timeseries_from_frame
     from .base import DataFile
 
     if isinstance(value, DataFile):
-        return read_timeseries(value.path, dt_tolerance=dt_tolerance)
+        return read_data(value.path, dt_tolerance=dt_tolerance)
     if isinstance(value, Table):
         return timeseries_from_frame(value.frame, source=f"<input {name}>", header_rows=1,
                                      dt_tolerance=dt_tolerance)
     if isinstance(value, (str, Path)):
-        return read_timeseries(value, dt_tolerance=dt_tolerance)
+        return read_data(value, dt_tolerance=dt_tolerance)
     raise InputError(f"input {name!r} must be a data file or a time-series table")
+
+
+def read_data(path, *, dt_tolerance=1e-6):
+    """:func:`gustcli.artefacts.read_timeseries`, with a pandas-free fast path for plain numeric CSV files.
+
+    The fast path takes a ``.csv`` file whose header (unquoted) names only
+    ``t``, ``u_*`` and ``y_*`` columns and whose every row parses as finite
+    numbers (``numpy.loadtxt``, correctly rounded), uniformly sampled within
+    ``dt_tolerance`` with non-constant inputs.  Anything else -- a ``run`` or
+    ``op_*`` column, Parquet, a quote, an unparsable or non-finite cell, a
+    sampling or excitation problem -- goes to ``read_timeseries`` (pandas),
+    which accepts it or raises its usual one-line error.  The fast path never
+    accepts a file that ``read_timeseries`` refuses; it exists because
+    importing pandas costs more than identifying a 20 000-sample record.
+    """
+    data = _read_plain_csv(Path(path), dt_tolerance)
+    if data is not None:
+        return data
+    from ..artefacts import read_timeseries
+
+    return read_timeseries(path, dt_tolerance=dt_tolerance)
+
+
+def _read_plain_csv(path, dt_tolerance):
+    """TimeSeriesData of a plain numeric CSV (one run), or None to defer to ``read_timeseries``."""
+    from ..artefacts import TimeSeriesData, _check_columns, _csv_header
+
+    try:
+        if path.suffix.lower() != ".csv" or not path.is_file() or path.stat().st_size > 2 << 30:
+            return None
+        with open(path, "rb") as fh:
+            first = fh.readline()
+        if b'"' in first or b"'" in first:
+            return None
+        columns = _csv_header(path)
+        u_cols, y_cols, op_cols = _check_columns(columns, path)
+    except (OSError, InputError):
+        return None
+    if op_cols or "run" in columns or not (isinstance(dt_tolerance, (int, float)) and 0 <= dt_tolerance < 0.5):
+        return None
+    import warnings
+
+    import numpy as np
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            vals = np.loadtxt(path, delimiter=",", skiprows=1, dtype=float, ndmin=2, comments=None,
+                              encoding="utf-8-sig")
+    except (ValueError, UnicodeDecodeError, OSError):
+        return None
+    if vals.ndim != 2 or vals.shape[1] != len(columns) or vals.shape[0] < 2 or not np.all(np.isfinite(vals)):
+        return None
+    col = {c: vals[:, i] for i, c in enumerate(columns)}
+    t = col["t"]
+    d = np.diff(t)
+    if np.any(d <= 0):
+        return None
+    from ..ident.api import _median
+
+    med = _median(d)
+    if np.any(np.abs(d - med) > dt_tolerance * med):
+        return None
+    if any(np.ptp(col[c]) == 0 for c in u_cols):
+        return None
+    T = t.size
+    return TimeSeriesData(path=str(path), t=np.ascontiguousarray(t), u=np.column_stack([col[c] for c in u_cols]),
+                          y=np.column_stack([col[c] for c in y_cols]), inputs=[c[2:] for c in u_cols],
+                          outputs=[c[2:] for c in y_cols], runs=["0"], run_slices=[slice(0, T)], op_names=[],
+                          op_values=np.zeros((1, 0)), dt=float((t[-1] - t[0]) / (T - 1)))
 
 
 def _identify_all(data, order, max_delay, holdout, pem, max_order=10, delays=None, progress=None,
@@ -102,8 +172,18 @@ def identify_dataset(data, *, order="auto", max_delay=30, holdout=0.3, nominal="
         One row per run: run, order, delay_<input>, fit_<output>, fit0_<output>,
         ceiling_<output>, stable, outlier, nominal.
     """
-    import numpy as np
     import pandas as pd
+
+    arrays, rows = _identify_arrays(data, order=order, max_delay=max_delay, holdout=holdout, nominal=nominal,
+                                    pem=pem, max_order=max_order, outlier_threshold=outlier_threshold,
+                                    delays=delays, progress=progress, feedthrough=feedthrough)
+    return arrays, pd.DataFrame(rows)
+
+
+def _identify_arrays(data, *, order, max_delay, holdout, nominal, pem, max_order, outlier_threshold, delays,
+                     progress, feedthrough):
+    """:func:`identify_dataset` with the fit table as a list of row dicts (no pandas)."""
+    import numpy as np
 
     from ..ident import sets
 
@@ -175,7 +255,7 @@ def identify_dataset(data, *, order="auto", max_delay=30, holdout=0.3, nominal="
         r["outlier"] = bool(outlier[k])
         r["nominal"] = k == nominal_idx
         rows.append(r)
-    return arrays, pd.DataFrame(rows)
+    return arrays, rows
 
 
 POOR_FIT_GAP = 20.0  # percentage points below the noise ceiling that make a fit "poor"
@@ -246,12 +326,14 @@ def reproduce_fits(npz_path, data_path, *, dt_tolerance=1e-6):
 
 def fit_lines(arrays, fits, limit=20):
     """A short fit table for the terminal: fit from estimated x0, from zero state, and the noise ceiling."""
+    if hasattr(fits, "to_dict"):  # a DataFrame
+        fits = fits.to_dict("records")
     outs = list(arrays["outputs"])
     head = (f"{'run':<10} {'order':>5} {'delay':>12} "
             + " ".join(f"{'fit ' + o + ' (x0=0) ceiling':>28}" for o in outs) + "  flag")
     lines = [head]
-    for _, r in fits.head(limit).iterrows():
-        delays = ",".join(str(r[c]) for c in fits.columns if c.startswith("delay_"))
+    for r in fits[:limit]:
+        delays = ",".join(str(v) for c, v in r.items() if c.startswith("delay_"))
         flag = ("nominal " if r["nominal"] else "") + ("outlier " if r["outlier"] else "") + \
             ("" if r["stable"] else "UNSTABLE ") + ("slow-pole " if r["slow_poles"] else "")
         cells = " ".join(f"{r['fit_' + o]:>10.1f}% ({r['fit0_' + o]:>6.1f}%) {r['ceiling_' + o]:>6.1f}%"
@@ -290,14 +372,15 @@ def identify_file(path, out, *, order, max_delay, holdout, nominal, pem, feedthr
 
     Returns the fit-table lines; ``warn`` (callable) receives the model warnings.
     """
-    from ..artefacts import Arrays, Table, read_timeseries, serialize, atomic_write_bytes
+    from ..artefacts import Arrays, serialize, atomic_write_bytes
 
-    data = read_timeseries(path, dt_tolerance=dt_tolerance)
-    arrays, fits = identify_dataset(data, order=order, max_delay=max_delay, holdout=holdout, nominal=nominal,
-                                    pem=pem, feedthrough=feedthrough, delays=delays, max_order=max_order)
+    data = read_data(path, dt_tolerance=dt_tolerance)
+    arrays, fits = _identify_arrays(data, order=order, max_delay=max_delay, holdout=holdout, nominal=nominal,
+                                    pem=pem, feedthrough=feedthrough, delays=delays, max_order=max_order,
+                                    outlier_threshold=None, progress=None)
     # serialise both before writing either: an error leaves nothing behind
     npz, _ = serialize(Arrays(arrays, kind="modelset"))
-    pq, _ = serialize(Table(fits))
+    pq = _rows_parquet_bytes(fits)
     out = Path(out)
     atomic_write_bytes(out, npz)
     atomic_write_bytes(out.with_name(out.name.removesuffix(".npz") + ".fits.parquet"), pq)
@@ -305,6 +388,49 @@ def identify_file(path, out, *, order, max_delay, holdout, nominal, pem, feedthr
         for w in model_warnings(arrays):
             warn(w)
     return fit_lines(arrays, fits)
+
+
+def _rows_parquet_bytes(rows):
+    """Parquet bytes of the fit table (list of row dicts) through pyarrow alone.
+
+    The same columns, types (int64, float64, bool, string) and ``gustcli.*``
+    schema metadata as ``serialize(Table(DataFrame(rows)))`` (the kind-less
+    ``table`` has no column schema to check); read back with
+    :func:`gustcli.artefacts.read_artefact` it is the same frame.  The
+    columns are built from buffers because ``pyarrow.array`` imports pandas
+    (0.4 s of CPU, more than the identification of a 20 000-sample record).
+    """
+    import io
+    import json
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    names = list(rows[0]) if rows else []
+    pat = pa.Table.from_arrays([_arrow_column([r[c] for r in rows]) for c in names], names=names)
+    pat = pat.replace_schema_metadata({b"gustcli.kind": b"table", b"gustcli.units": json.dumps({}).encode(),
+                                       b"gustcli.meta": json.dumps({}).encode()})
+    sink = io.BytesIO()
+    pq.write_table(pat, sink, compression="zstd")
+    return sink.getvalue()
+
+
+def _arrow_column(values):
+    """A pyarrow array (bool, int64, float64 or string, by the Python values) from raw buffers."""
+    import numpy as np
+    import pyarrow as pa
+
+    n = len(values)
+    if all(isinstance(v, (bool, np.bool_)) for v in values):
+        bits = np.packbits(np.array(values, dtype=bool), bitorder="little")
+        return pa.Array.from_buffers(pa.bool_(), n, [None, pa.py_buffer(bits.tobytes())])
+    if all(isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_)) for v in values):
+        return pa.Array.from_buffers(pa.int64(), n, [None, pa.py_buffer(np.asarray(values, "<i8").tobytes())])
+    if all(isinstance(v, str) for v in values):
+        enc = [v.encode() for v in values]
+        off = np.cumsum([0] + [len(e) for e in enc]).astype("<i4")
+        return pa.Array.from_buffers(pa.string(), n, [None, pa.py_buffer(off.tobytes()), pa.py_buffer(b"".join(enc))])
+    return pa.Array.from_buffers(pa.float64(), n, [None, pa.py_buffer(np.asarray(values, "<f8").tobytes())])
 
 
 def _sindy_arrays(res, library):
