@@ -22,11 +22,25 @@ first 70 % and is validated on the last 30 %:
   ``NFourSID(num_block_rows=20)`` with rank 4 (always estimates D), both given
   the true delay (inputs shifted by 7 samples).
 
-Metrics: wall time [s] (best of ``--repeat`` for the fast tools), the maximum
+Metrics: in-process wall time [s] (best of ``--repeat`` for the fast tools), the maximum
 over 0.1-100 Hz of the relative frequency-response error
 ``||G(f) - G0(f)||_2 / ||G0(f)||_2`` (spectral norm, delays included) and the
 mean validation fit [%] (MATLAB ``compare`` NRMSE, zero initial state,
 simulated through the whole run).  Run: ``python benchmarks/bench_identify.py``.
+
+Whole processes (the speed target): a fresh ``python`` per run, interpreter
+start-up and imports included, reading the same CSV (``t, u_*, y_*``; the
+first 70 % estimates): ``python -m gustcli.cli -q identify FILE --order 4
+--holdout 0.3`` (delays scanned, feedthrough decided, five initialisations,
+PEM, validation fits and ceiling, NPZ and Parquet written) against a script
+that imports sippy_unipi, reads the CSV with ``numpy.loadtxt`` (no pandas
+import charged to the peer), shifts the inputs by the true delay and runs
+``system_identification(y, u, "N4SID", SS_fixed_order=4, tsample=dt)`` with its
+default 20 block rows (how its documentation sets it up) and with
+``SS_f = SS_p = 40`` (the rows it needs for a 2 % FR error).  The tools are
+run round-robin ``--proc-repeat`` times; the best wall time and the best CPU
+time (user + system of the child) of each are printed with the ratios
+sippy / gustcli -- on a shared machine the CPU time is the steadier figure.
 
 BLAS is pinned to one thread for every tool (``OPENBLAS_NUM_THREADS=1`` unless
 already set): on a shared machine multi-threaded BLAS oversubscribes the cores
@@ -39,7 +53,12 @@ for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_v, "1")
 
 import argparse  # noqa: E402
+import resource  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import tempfile  # noqa: E402
 import time  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
@@ -51,7 +70,7 @@ from gustcli.ident.delay import shift_inputs  # noqa: E402
 from gustcli.ident.freqresp import freqresp_ss  # noqa: E402
 from gustcli.ident.pem import fit_percent  # noqa: E402
 
-__all__ = ["make_truth", "make_dataset", "main"]
+__all__ = ["make_truth", "make_dataset", "write_csv", "whole_process_times", "main"]
 
 DT = 1e-3
 DELAY = np.array([7, 7, 7])
@@ -114,11 +133,83 @@ def _timed(fn, repeat):
     return best, out
 
 
+def write_csv(path, t, u, y):
+    """The data set as a gustcli CSV (``t, u_0.., y_0..``; ``repr`` digits, so it reads back exactly)."""
+    cols = [t[:, None], u, y]
+    head = "t," + ",".join([f"u_{j}" for j in range(u.shape[1])] + [f"y_{i}" for i in range(y.shape[1])])
+    with open(path, "w") as fh:
+        fh.write(head + "\n")
+        for row in np.hstack(cols):
+            fh.write(",".join(repr(float(v)) for v in row) + "\n")
+
+
+_SIPPY_SCRIPT = """
+import sys
+import numpy as np
+from sippy_unipi import system_identification
+d = np.loadtxt(sys.argv[1], delimiter=",", skiprows=1)
+n_est = int(round(d.shape[0] * 0.7))
+t, u, y = d[:n_est, 0], d[:n_est, 1:4], d[:n_est, 4:7]
+ud = np.zeros_like(u)
+ud[7:] = u[:-7]  # the true 7-sample delay
+kw = {} if sys.argv[2] == "default" else {"SS_f": int(sys.argv[2]), "SS_p": int(sys.argv[2])}
+mod = system_identification(y.T, ud.T, "N4SID", SS_fixed_order=4, tsample=t[1] - t[0], **kw)
+assert mod.A.shape == (4, 4)
+"""
+
+
+def _child_run(args):
+    """Wall time [s], CPU time of the child [s] (user + system) and exit code of one process."""
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    r = subprocess.run(args, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+    if r.returncode != 0:
+        raise RuntimeError(f"{args[:4]} exited {r.returncode}: {r.stderr.strip()[-300:]}")
+    return wall, cpu
+
+
+def whole_process_times(csv, repeat=3):
+    """Round-robin whole-process runs; returns ``{tool: (best wall [s], best CPU [s])}``."""
+    tools = {
+        "gustcli identify --order 4": [sys.executable, "-m", "gustcli.cli", "-q", "identify", str(csv),
+                                       "--order", "4", "--holdout", "0.3", "-o",
+                                       str(Path(csv).with_suffix(".npz"))],
+        "sippy-unipi N4SID, default 20 block rows": [sys.executable, "-c", _SIPPY_SCRIPT, str(csv), "default"],
+        "sippy-unipi N4SID, 40 block rows": [sys.executable, "-c", _SIPPY_SCRIPT, str(csv), "40"],
+    }
+    best = {k: (np.inf, np.inf) for k in tools}
+    for _ in range(repeat):
+        for k, args in tools.items():
+            w, c = _child_run(args)
+            best[k] = (min(best[k][0], w), min(best[k][1], c))
+    return best
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--proc-repeat", type=int, default=5, help="round-robin whole-process runs per tool")
     ap.add_argument("--skip-nfoursid", action="store_true")
+    ap.add_argument("--only-processes", action="store_true", help="only the whole-process timing")
     args = ap.parse_args(argv)
+
+    (A0, B0, C0, D0), t, u, y, _ = make_dataset()
+    with tempfile.TemporaryDirectory() as tmp:
+        csv = Path(tmp) / "bench3x3.csv"
+        write_csv(csv, t, u, y)
+        procs = whole_process_times(csv, args.proc_repeat)
+    g_w, g_c = procs["gustcli identify --order 4"]
+    print(f"Whole processes (best of {args.proc_repeat}, round robin; load average "
+          f"{os.getloadavg()[0]:.1f} at the end):")
+    print(f"{'tool':<44} | {'wall [s]':>8} | {'CPU [s]':>8} | {'wall ratio':>10} | {'CPU ratio':>9}")
+    for k, (w, c) in procs.items():
+        print(f"{k:<44} | {w:8.3f} | {c:8.3f} | {w / g_w:10.2f} | {c / g_c:9.2f}")
+    print()
+    if args.only_processes:
+        return procs
 
     (A0, B0, C0, D0), t, u, y, _ = make_dataset()
     T = y.shape[0]

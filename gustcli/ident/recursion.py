@@ -17,40 +17,91 @@ __all__ = ["all_pole", "first_order"]
 
 
 def all_pole(a, w):
-    """``x = w / a(q^-1)`` from rest: ``x[k] = w[k] - sum_{i>=1} a_i x[k-i]``.
+    """``x = w / a(q^-1)`` from rest: ``x[k] = w[k] - sum_{i>=1} a_i x[k-i]`` (real ``a``, ``w``).
+
+    Short denominators: one banded solve (:func:`_banded`).  Long ones
+    (``na > 8``, where ``?tbtrs``'s column sweeps are ~10x slower than a filter
+    loop): blocks of ``B = max(4 na, 128)`` samples, each the FIR of the block
+    with the first ``B`` impulse-response samples (one matrix product for all
+    blocks) plus the free response ``Phi`` (``B x na``) to the last ``na``
+    outputs of the previous block -- the same recursion in ``T / B``
+    sequential steps.  That propagation through past outputs loses accuracy
+    when the coefficients are large (a polynomial of many roots near the unit
+    circle), so the result is checked by its residual ``a * x - w`` (a
+    convolution) and recomputed by the banded solve if it exceeds
+    ``1e-10 max|w|``.
 
     Parameters
     ----------
     a : array_like, shape (na+1,)
-        Denominator, ``a[0] = 1`` (real or complex).
+        Real denominator, ``a[0] = 1``.
     w : array_like, shape (T,) or (T, c)
-        Right-hand side(s), filtered along axis 0.
+        Real right-hand side(s), filtered along axis 0.
 
     Returns
     -------
     x : ndarray, shape of ``w``
         Equal to ``scipy.signal.lfilter([1.0], a, w, axis=0)`` (to rounding).
     """
-    a = np.asarray(a)
-    w = np.asarray(w)
+    a = np.asarray(a, float)
+    w = np.asarray(w, float)
     if a.ndim != 1 or a.size < 1 or a[0] != 1:
         raise ValueError("a must be 1-D with a[0] == 1")
-    cplx = np.iscomplexobj(a) or np.iscomplexobj(w)
-    dtype = complex if cplx else float
     T = w.shape[0]
     if T == 0:
-        return np.zeros(w.shape, dtype)
-    rhs = np.array(w.reshape(T, -1), dtype=dtype, order="F")
+        return np.zeros(w.shape)
+    W = w.reshape(T, -1)
+    na = a.size - 1
+    B = max(4 * na, 128)
+    if na <= 8 or T <= 2 * B:
+        return _banded(a, W).reshape(w.shape)
+    X = _blocked(a, W, B)
+    res = max(float(np.max(np.abs(np.convolve(X[:, c], a)[:T] - W[:, c]))) for c in range(W.shape[1]))
+    if not res <= 1e-10 * max(float(np.max(np.abs(W))), 1e-300):
+        X = _banded(a, W)
+    return X.reshape(w.shape)
+
+
+def _blocked(a, W, B):
+    """Block recursion of :func:`all_pole` (see there) for ``W`` (T, c)."""
+    T = W.shape[0]
+    na = a.size - 1
+    rhs = np.zeros((B, 1 + na))
+    rhs[0, 0] = 1.0  # impulse response h
+    for l in range(na):  # Phi[:, l]: a unit output l+1 samples before the block feeds -a_i x[j - i], i = j+1+l
+        j = np.arange(na - l)
+        rhs[j, 1 + l] = -a[j + 1 + l]
+    sol = _banded(a, rhs)
+    h, Phi = sol[:, 0], sol[:, 1:]
+    lag = np.arange(B)[:, None] - np.arange(B)[None, :]
+    H = np.where(lag >= 0, h[np.clip(lag, 0, None)], 0.0)  # lower-triangular Toeplitz (B, B)
+    nb = -(-T // B)
+    Wp = np.zeros((nb * B, W.shape[1]))
+    Wp[:T] = W
+    X = np.matmul(H, Wp.reshape(nb, B, -1))  # (nb, B, c): every block's response from rest
+    state = np.zeros((na, W.shape[1]))  # x[k0-1], ..., x[k0-na]
+    for b in range(nb):
+        X[b] += Phi @ state
+        state = X[b, B - 1:B - 1 - na:-1]  # B >= 4 na
+    return X.reshape(nb * B, -1)[:T]
+
+
+def _banded(a, W):
+    """``?tbtrs`` solve of the unit lower-banded Toeplitz system of ``a`` for the columns of ``W`` (T, c)."""
+    T = W.shape[0]
+    cplx = np.iscomplexobj(a) or np.iscomplexobj(W)
+    dtype = complex if cplx else float
+    rhs = np.array(W, dtype=dtype, order="F")
     na = min(a.size - 1, T - 1)
     if na == 0:
-        return rhs.reshape(w.shape)
+        return rhs
     ab = np.empty((na + 1, T), dtype)
-    ab[:] = a[:na + 1, None]  # lower band storage: ab[i, j] = M[j + i, j] = a_i
+    ab[:] = np.asarray(a[:na + 1], dtype)[:, None]  # lower band storage: ab[i, j] = M[j + i, j] = a_i
     solve = lapack.ztbtrs if cplx else lapack.dtbtrs
     x, info = solve(ab, rhs, uplo="L", diag="U", overwrite_b=1)
     if info != 0:  # pragma: no cover - unit diagonal: LAPACK reports only argument errors
         raise ValueError(f"?tbtrs failed (info={info})")
-    return x.reshape(w.shape)
+    return x
 
 
 def first_order(lam, v):

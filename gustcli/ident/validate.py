@@ -292,10 +292,12 @@ def fir_ceiling(u, y, start, *, delay=None, length=None, arx_orders=(10, 40, 80)
             except (np.linalg.LinAlgError, ValueError):
                 continue
             a = np.r_[1.0, -c[:na]]
-            if not np.all(np.isfinite(a)) or np.any(np.abs(np.roots(a)) >= 1.0):
+            if not np.all(np.isfinite(a)):
+                continue
+            if np.any(np.abs(np.roots(a)) >= 1.0):
                 continue
             b = c[na:].reshape(na + 1, m)
-            ysim = all_pole(a, _lag_combination(uc, b, 0))[start:]  # lfilter(b_j, a, u_j) summed over j
+            ysim = all_pole(a, _lag_combination(uc, b, 0))[start:]  # sum_j lfilter(b_j, a, u_j)
             best[i] = max(best[i], fit_percent(yc[start:, i], ysim)[0])
     return best, L
 
