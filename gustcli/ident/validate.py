@@ -306,10 +306,8 @@ def _lag_combination(x, b, start):
     """``sum_l b[l] . x[k - l]`` for ``k = start .. T-1`` (zeros before the record), shape (T - start,)."""
     T = x.shape[0]
     out = np.zeros(T - start)
-    for l in range(b.shape[0]):
-        lo = max(start, l)
-        if lo < T:
-            out[lo - start:] += x[lo - l:T - l] @ b[l]
+    for j in range(x.shape[1]):  # one full convolution per input (C loop), truncated to the record
+        out += np.convolve(x[:, j], b[:, j])[start:T]
     return out
 
 
