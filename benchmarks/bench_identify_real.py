@@ -19,7 +19,16 @@ record; nfoursid ``NFourSID(df, num_block_rows=f)`` then
 ``system_identification(rank=n)`` on mean-removed data.
 
 Times are whole processes (``python -c`` of one identification, imports
-included), as a user would run them; gustcli through ``gustcli identify``.
+included), as a user would run them; gustcli through ``gustcli identify``,
+sippy N4SID reading the CSV with pandas as its examples do.  The two run
+round-robin ``--proc-repeat`` times; the best wall and the best CPU time
+(user + system of the child) are printed -- on a shared machine the CPU time
+is the steadier figure.
+
+Where gustcli's ``--feedthrough auto`` gives a mixed mask (``D`` on some
+inputs), the peers fit ``D`` on every input; the row "gustcli
+--feedthrough yes" is gustcli with that structure (delays rescanned in its
+convention, ``d = nk``), for the comparison at the peers' structure.
 
 Run: ``python benchmarks/bench_identify_real.py [--records dryer,evaporator] [--no-times]``.
 """
@@ -30,6 +39,7 @@ for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_v, "1")
 
 import argparse  # noqa: E402
+import resource  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
@@ -83,13 +93,28 @@ def _peer_nfoursid(ue, ye, n, f):
     return ss.a, ss.b, ss.c, ss.d
 
 
-def _whole_process(code):
+def _run_child(args):
+    """(wall [s], CPU of the child [s], exit code) of one process."""
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    return time.perf_counter() - t0, r.returncode
+    r = subprocess.run(args, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime), r.returncode
 
 
-def run_record(name, n, times=True):
+def _best_of(tools, repeat):
+    """Round-robin runs of ``{name: argv}``; ``{name: (best wall, best CPU, worst exit code)}``."""
+    best = {k: (np.inf, np.inf, 0) for k in tools}
+    for _ in range(repeat):
+        for k, args in tools.items():
+            w, c, rc = _run_child(args)
+            b = best[k]
+            best[k] = (min(b[0], w), min(b[1], c), max(b[2], rc))
+    return best
+
+
+def run_record(name, n, times=True, proc_repeat=3):
     from gustcli.ident.api import identify_run
     from gustcli.ident.delay import shift_inputs
 
@@ -108,6 +133,13 @@ def run_record(name, n, times=True):
     fx, f0, st = _fit(mdl.A, mdl.B, mdl.C, mdl.D, delay, u, y, start, mdl.u_mean, mdl.y_mean)
     ceil = float(np.mean(mdl.info["fit_ceiling"]))
     rows.append(["gustcli", fx, f0, st, wall_lib])
+    ftm = np.asarray(mdl.info["feedthrough"], bool)
+    if 0 < int(ftm.sum()) < m:  # mixed mask: also gustcli at the peers' structure (D on every input)
+        my = identify_run(t, u, y, order=n, holdout=HOLDOUT, feedthrough="yes", init="best",
+                          allow_unstable=True, diagnostics=True)
+        rows.append(["gustcli --feedthrough yes", *_fit(my.A, my.B, my.C, my.D, np.asarray(my.delay), u, y,
+                                                          int(my.info["val_start"]), my.u_mean, my.y_mean),
+                     np.nan])
     k0 = int(delay.max())
     ud = shift_inputs(u, delay)
     ue, ye = ud[k0:start], y[k0:start]
@@ -132,16 +164,14 @@ def run_record(name, n, times=True):
     if times:
         with tempfile.TemporaryDirectory() as tmp:
             out = Path(tmp) / "m.npz"
-            t1 = time.perf_counter()
-            r = subprocess.run([sys.executable, "-m", "gustcli.cli", "-q", "identify", str(DATA / f"{name}.csv"),
-                                "--order", str(n), "--holdout", str(HOLDOUT), "-o", str(out)],
-                               capture_output=True, text=True)
-            proc["gustcli"] = (time.perf_counter() - t1, r.returncode)
-        code = ("import numpy as np, pandas as pd; from sippy_unipi import system_identification as si; "
-                f"d = pd.read_csv({str(DATA / (name + '.csv'))!r}).to_numpy()[:, 1:]; "
-                f"u, y = d[:{start}, :{m}], d[:{start}, {m}:]; "
-                f"si(y.T, u.T, 'N4SID', SS_fixed_order={n}, SS_f={f}, SS_p={f}, centering='MeanVal')")
-        proc["sippy N4SID"] = _whole_process(code)
+            code = ("import numpy as np, pandas as pd; from sippy_unipi import system_identification as si; "
+                    f"d = pd.read_csv({str(DATA / (name + '.csv'))!r}).to_numpy()[:, 1:]; "
+                    f"u, y = d[:{start}, :{m}], d[:{start}, {m}:]; "
+                    f"si(y.T, u.T, 'N4SID', SS_fixed_order={n}, SS_f={f}, SS_p={f}, centering='MeanVal')")
+            proc = _best_of({"gustcli": [sys.executable, "-m", "gustcli.cli", "-q", "identify",
+                                         str(DATA / f"{name}.csv"), "--order", str(n), "--holdout", str(HOLDOUT),
+                                         "-o", str(out)],
+                             "sippy N4SID": [sys.executable, "-c", code]}, proc_repeat)
     return {"name": name, "T": T, "m": m, "p": p, "n": n, "delay": delay.tolist(),
             "feedthrough": np.asarray(mdl.info["feedthrough"]).astype(int).tolist(), "ceiling": ceil,
             "rows": rows, "proc": proc, "horizon_peers": f}
@@ -151,23 +181,28 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--records", default=",".join(RECORDS))
     ap.add_argument("--no-times", action="store_true", help="skip the whole-process timings")
+    ap.add_argument("--proc-repeat", type=int, default=3, help="round-robin whole-process runs per tool")
+    ap.add_argument("--orders", default="", help="extra record:order pairs, e.g. evaporator:6,evaporator:8")
     a = ap.parse_args(argv)
     names = [s for s in a.records.split(",") if s]
-    missing = [s for s in names if not (DATA / f"{s}.csv").is_file()]
+    jobs = [(s, RECORDS[s]) for s in names] + [(p.split(":")[0], int(p.split(":")[1]))
+                                               for p in a.orders.split(",") if p]
+    missing = sorted({s for s, _ in jobs if not (DATA / f"{s}.csv").is_file()})
     if missing:
         print(f"missing {', '.join(missing)}: run python benchmarks/data/convert.py first (see benchmarks/data/README.md)")
         return 2
     print("| record | m×p, T | order | tool | val. fit, x0 est. [%] | from x0=0 [%] | stable | "
-          "ceiling [%] | whole process [s] |")
+          "ceiling [%] | whole process, wall / CPU [s] |")
     print("|---|---|---|---|---|---|---|---|---|")
-    for s in names:
-        r = run_record(s, RECORDS[s], times=not a.no_times)
+    for s, n in jobs:
+        r = run_record(s, n, times=not a.no_times, proc_repeat=a.proc_repeat)
         for tool, fx, f0, st, _w in r["rows"]:
             pt = r["proc"].get(tool)
-            ptxt = f"{pt[0]:.2f}" + ("" if pt[1] == 0 else f" (exit {pt[1]})") if pt else ""
+            ptxt = f"{pt[0]:.2f} / {pt[1]:.2f}" + ("" if pt[2] == 0 else f" (exit {pt[2]})") if pt else ""
             print(f"| {s} | {r['m']}×{r['p']}, {r['T']} | {r['n']} | {tool} | {fx:.1f} | {f0:.1f} | "
-                  f"{'yes' if st else 'NO'} | {r['ceiling']:.1f} | {ptxt} |")
+                  f"{'yes' if st else 'NO'} | {r['ceiling']:.1f} | {ptxt} |", flush=True)
         print(f"<!-- {s}: delays {r['delay']}, feedthrough {r['feedthrough']}, peer block rows {r['horizon_peers']} -->")
+    print(f"<!-- load average at the end: {os.getloadavg()[0]:.1f} -->")
     return 0
 
 
