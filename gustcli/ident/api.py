@@ -226,6 +226,10 @@ UNSTABLE_MARGIN = 10.0  # [percentage points] an unstable model must gain over t
 _FT_MODES = {"auto": "auto", "yes": "yes", "no": "no", True: "yes", False: "no"}
 _INITS = {"moesp": ("moesp",), "cva": ("cva",), "n4sid": ("n4sid",),
           "best": ("moesp", "cva", "n4sid", "n4sid-states", "cva-states")}
+# short records (n_est <= SHORT_RECORD) also try the states of sippy-unipi's OLSims (X = Gamma^+ O from the
+# MOESP / CVA observability matrix): there the weightings differ (evaporator order 5: 57.3 -> 57.6 %);
+# on long records they converge to the same estimate and only cost time
+_SHORT_EXTRA = ("moesp-obs-states", "cva-obs-states")
 
 
 def identify_run(t, u, y, *, order="auto", max_delay=30, holdout=0.3, delays=None, pem=True,
@@ -297,9 +301,11 @@ def identify_run(t, u, y, *, order="auto", max_delay=30, holdout=0.3, delays=Non
     init : {"moesp", "cva", "n4sid", "best"}
         Subspace weighting of the initial model; ``"best"`` fits the three
         weightings and the state-regression N4SID and CVA models
-        (:func:`gustcli.ident.subspace.state_regression_fit`), each for block
-        rows ``s, 1.25 s, ..., 2 s`` on records of at most 5 000 estimation
-        samples (:func:`horizon_for` gives ``s``), and refines the
+        (:func:`gustcli.ident.subspace.state_regression_fit`) -- on records of
+        at most ``SHORT_RECORD`` = 5 000 estimation samples also the
+        state regressions of sippy-unipi's OLSims (states from the MOESP and
+        CVA observability matrices), each for block rows ``s, 1.25 s, ..., 2 s``
+        (:func:`horizon_for` gives ``s``) -- and refines the
         one with the best validation fit (the same hold-out criterion that
         chooses the order and accepts the PEM step).
     allow_unstable : bool
@@ -594,6 +600,8 @@ def _identify(t, u, y, dt, order, max_delay, holdout, delays, pem, max_order, ho
                          f"Hankel columns")
 
     weightings = _INITS[init]
+    if init == "best" and n_est <= SHORT_RECORD:
+        weightings = weightings + _SHORT_EXTRA
     horizons = [s]
     if len(weightings) > 1 and horizon is None and n_est <= SHORT_RECORD:
         # short records: the estimate depends on the block rows; search s .. 2 s (long records: it does not)

@@ -396,14 +396,22 @@ def state_regression_fit(u, y, n, s, *, feedthrough=True, stabilise=True, weight
     L, i1, i2 = _lq_blocks(lq)
     ncol = lq["ncol"]
     K = _oblique_gain(lq)  # (s p, s q)
-    if weighting == "cva":
-        K = _cva_weights(L[i2:, i1:i2], L[i2:, i2:])[0] @ K
-    elif weighting != "n4sid":
-        raise ValueError(f"weighting must be 'n4sid' or 'cva'; got {weighting!r}")
-    Uo, so, _ = np.linalg.svd(K @ L[i1:i2, :i2], full_matrices=False)
-    if n > so.size or so[n - 1] <= 0:
-        raise IdentificationError(f"state regression of order {n}: rank-deficient oblique projection")
-    Gx = (Uo[:, :n] / np.sqrt(so[:n])[None]).T @ K  # (n, s q): X = Gx Z_p
+    if weighting in ("moesp-obs", "cva-obs"):
+        # states X = Gamma^+ O from the observability matrix of the MOESP / CVA weighting
+        # (SVD of O Pi_Uf^perp = L32 Q2^T, or of W1 O Pi_Uf^perp; sippy-unipi's OLSims)
+        U, sv = observability_from_lq(lq, weighting.removesuffix("-obs"))
+        if n > sv.size or sv[n - 1] <= 0:
+            raise IdentificationError(f"state regression of order {n}: rank-deficient observability matrix")
+        Gx = np.linalg.pinv(U[:, :n] * np.sqrt(sv[:n])[None]) @ K
+    else:
+        if weighting == "cva":
+            K = _cva_weights(L[i2:, i1:i2], L[i2:, i2:])[0] @ K
+        elif weighting != "n4sid":
+            raise ValueError(f"weighting must be 'n4sid', 'cva', 'moesp-obs' or 'cva-obs'; got {weighting!r}")
+        Uo, so, _ = np.linalg.svd(K @ L[i1:i2, :i2], full_matrices=False)
+        if n > so.size or so[n - 1] <= 0:
+            raise IdentificationError(f"state regression of order {n}: rank-deficient oblique projection")
+        Gx = (Uo[:, :n] / np.sqrt(so[:n])[None]).T @ K  # (n, s q): X = Gx Z_p
     Gu = Gx[:, :s * m].reshape(n, s, m)
     Gy = Gx[:, s * m:].reshape(n, s, p)
     X = np.zeros((n, ncol))

@@ -192,3 +192,34 @@ def test_identify_command_path_imports_neither_pandas_nor_scipy_signal(tmp_path)
 
     fits = pd.read_parquet(tmp_path / "m.fits.parquet")
     assert list(fits["order"]) == [4] and fits["stable"].dtype == bool and fits["run"].tolist() == ["0"]
+
+
+@pytest.mark.parametrize("weighting", ["moesp", "cva"])
+def test_observability_states_are_sippy_olsims_states(weighting):
+    # sippy-unipi's OLSims: SVD of (W1) O Pi_Uf^perp, Gamma = W1^-1 U S^1/2, X = pinv(Gamma) O, O from
+    # explicit Hankel matrices; the states from the LQ factor must span the same sequence
+    (A, B, C, D), u, y = _data()
+    ud, yc = u - u.mean(0), y - y.mean(0)
+    s, n = 10, 4
+    T = ud.shape[0]
+    ncol = T - 2 * s + 1
+    hk = subspace.block_hankel
+    Uf, Yf = hk(ud, s, s, ncol), hk(yc, s, s, ncol)
+    Zp = np.vstack([hk(ud, 0, s, ncol), hk(yc, 0, s, ncol)])
+    P = np.eye(ncol) - Uf.T @ np.linalg.solve(Uf @ Uf.T, Uf)
+    O = (Yf @ P) @ np.linalg.pinv(Zp @ P) @ Zp
+    W1 = np.eye(O.shape[0])
+    if weighting == "cva":
+        ev, EV = np.linalg.eigh((Yf @ P) @ (Yf @ P).T)
+        W1 = (EV / np.sqrt(ev)) @ EV.T
+    U, S, _ = np.linalg.svd(W1 @ O @ P)
+    X_ref = np.linalg.pinv(np.linalg.solve(W1, U[:, :n] * np.sqrt(S[:n]))) @ O
+    lq = subspace.hankel_lq(ud, yc, s, method="qr")
+    Ug, sv = subspace.observability_from_lq(lq, weighting)
+    K = subspace._oblique_gain(lq)
+    X = np.linalg.pinv(Ug[:, :n] * np.sqrt(sv[:n])) @ K @ Zp
+    # same row space (states up to a basis change): X_ref = M X
+    M = np.linalg.lstsq(X.T, X_ref.T, rcond=None)[0].T
+    assert np.linalg.norm(M @ X - X_ref) <= 1e-8 * np.linalg.norm(X_ref)
+    mod = subspace.state_regression_fit(ud, yc, n, s, feedthrough=False, weighting=f"{weighting}-obs", lq=lq)
+    assert_allclose(np.sort(np.abs(mod.lam)), np.sort(np.abs(np.linalg.eigvals(A)))[::2], atol=2e-3)
