@@ -35,7 +35,6 @@ import functools
 import math
 
 import numpy as np
-import scipy.linalg
 
 from gustcli.errors import IdentificationError, InputError
 from gustcli.ident.subspace import hankel_gram
@@ -70,7 +69,7 @@ def _rss(G, PY, YY, idx):
     """Residual sum of squares per output of the least-squares fit on regressors ``idx``."""
     Gs = G[np.ix_(idx, idx)]
     Ps = PY[idx]
-    th = scipy.linalg.solve(Gs, Ps, assume_a="pos", check_finite=False)
+    th = np.linalg.solve(Gs, Ps)  # SPD normal equations (numpy: no scipy import on this path)
     return np.maximum(YY - np.sum(th * Ps, axis=0), 1e-12 * YY)
 
 
@@ -173,7 +172,7 @@ def estimate_delays(u, y, max_delay=30, *, na=10, nb=10, alpha=1e-4, rel_min=0.0
             raise IdentificationError(
                 f"no significant response from input {j} within max_delay={max_delay} samples")
         if nk > 0:  # the first kept lag must itself carry the response (guards against tiny biased lags)
-            b = scipy.linalg.solve(G, PY, assume_a="pos", check_finite=False)[own]
+            b = np.linalg.solve(G, PY)[own]
             norm = np.linalg.norm(b, axis=1)
             while nk <= max_delay and norm[nk] < rel_min * norm.max():
                 nk += 1

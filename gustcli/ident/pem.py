@@ -34,7 +34,6 @@ from dataclasses import dataclass
 import warnings
 
 import numpy as np
-import scipy.linalg
 
 from gustcli.errors import IdentificationError, InputError
 from gustcli.ident.recursion import first_order
@@ -220,18 +219,30 @@ def modal_from_ss(A, B, C, D, u, y, *, feedthrough=True, stabilise=True):
     Dm = np.where(fm[None, :], D, 0.0)
     mod = ModalModel(lam=lam, pair=pair, bt=bt, ct=ct, D=Dm, xi0=np.zeros(lam.size, complex),
                      off=np.zeros(p), feedthrough=feedthrough)
-    # xi0 and off: the rows of the linear design that belong to them (see _design_linear_t)
-    Pt = _design_linear_t(lam, pair, ct, u, feedthrough)
-    rows, k = [], 0
-    for pr in pair:
-        k += 2 * m if pr else m
-        rows += [k, k + 1] if pr else [k]
-        k += 2 if pr else 1
-    k += p * int(np.sum(fm))
-    rows += list(range(k, k + p))
-    P = Pt[rows]
-    r = (y - simulate_modal(mod, u)).T.reshape(-1)
-    th = np.linalg.lstsq(P @ P.T, P @ r, rcond=1e-13)[0]
+    # xi0 and off: the rows of the linear design that belong to them (see _design_linear_t), as
+    # factored normal equations (signals Re, Im lam^k per mode and a constant)
+    T = u.shape[0]
+    sig, blocks, r0, s0 = [], [], 0, 0
+    for i, (li, pr) in enumerate(zip(lam, pair)):
+        a, b = ct[:, i].real, ct[:, i].imag
+        g = _powers(li, T)
+        if pr:
+            sig += [g.real[None], g.imag[None]]
+            C = np.zeros((2, p, 2))
+            C[0, :, 0], C[0, :, 1] = 2 * a, -2 * b  # Re xi0: 2 Re(c g)
+            C[1, :, 0], C[1, :, 1] = -2 * b, -2 * a  # Im xi0: -2 Im(c g)
+            blocks.append((r0, 2, s0, C))
+            r0, s0 = r0 + 2, s0 + 2
+        else:
+            sig.append(g.real[None])
+            blocks.append((r0, 1, s0, a[None, :, None].copy()))
+            r0, s0 = r0 + 1, s0 + 1
+    sig.append(np.ones((1, T)))
+    C = np.zeros((p, p, 1))
+    C[np.arange(p), np.arange(p), 0] = 1.0
+    blocks.append((r0, p, s0, C))
+    G, gv = _factored_gram(sig, blocks, r0 + p, s0 + 1, p, y - simulate_modal(mod, u))
+    th = np.linalg.lstsq(G, gv, rcond=1e-13)[0]
     j = 0
     for i, pr in enumerate(pair):
         mod.xi0[i] = th[j] + 1j * th[j + 1] if pr else th[j]
@@ -521,7 +532,7 @@ def _simulate_modes(mod, u):
     uT = u.T
     for i in range(r):
         w = mod.bt[i] @ uT  # (T,)
-        xi[i] = _filt(mod.lam[i], w) + mod.xi0[i] * _powers(mod.lam[i], T)
+        xi[i] = first_order(mod.lam[i], w, x0=mod.xi0[i])  # lam^k xi0 + sum_{l<k} lam^(k-1-l) w[l]
     return xi
 
 
@@ -718,7 +729,7 @@ def _levenberg_marquardt(resid, normal, th, *, max_iter, ftol, lam0=1e-3):
         improved = False
         for _ in range(12):
             try:
-                step = -scipy.linalg.solve(H + lam * np.diag(dH), g, assume_a="pos", check_finite=False)
+                step = -np.linalg.solve(H + lam * np.diag(dH), g)
             except (np.linalg.LinAlgError, ValueError):
                 lam *= 10.0
                 continue
@@ -823,7 +834,6 @@ def pem_refine(mod, u, y, *, max_iter=20, ftol=1e-6, solver="normal"):
     # trial steps may leave the unit circle and overflow (the optimiser rejects them: cost = inf);
     # near-singular damped normal equations are expected on weakly excited directions
     with np.errstate(over="ignore", invalid="ignore"), warnings.catch_warnings():
-        warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)
         th, cost, nit, nfev, msg = _optimise(solver, resid, jac_t, th0, max_iter, ftol, normal)
     if not np.all(np.isfinite(th)):
         raise IdentificationError("prediction-error refinement diverged (non-finite parameters)")

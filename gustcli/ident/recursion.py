@@ -1,17 +1,24 @@
-"""Linear recursions (IIR filters) by banded triangular solves, without ``scipy.signal``.
+"""Linear recursions (IIR filters) in NumPy alone.
 
-A recursion ``a(q^-1) x = w`` with ``a = [1, a_1, ..., a_na]`` -- the direct form of
-``scipy.signal.lfilter([1], a, w)`` from rest -- is the lower-triangular banded
-Toeplitz system ``sum_i a_i x[k-i] = w[k]``; LAPACK ``?tbtrs`` (forward
-substitution, one pass per right-hand side) solves it in ``O(T na)``, the same
-operations in the same order as the filter recursion.  Why not
-``scipy.signal.lfilter``: importing ``scipy.signal`` costs ~0.9 s of CPU
-(it pulls in ``scipy.stats``), more than a whole identification of a
-20 000-sample 3x3 record; ``scipy.linalg`` is imported anyway.
+Why not ``scipy.signal.lfilter``: importing ``scipy.signal`` costs ~0.9 s of
+CPU (it pulls in ``scipy.stats``) and even ``scipy.linalg`` ~0.15-0.2 s --
+more than the identification of a 20 000-sample 3x3 record itself, and the
+command-line identification imports no other part of SciPy.
+
+* :func:`first_order` (every modal simulation, sensitivity and regressor):
+  blocks of ``B`` samples in which ``x[bB + j] = lam^j sum_{i<=j} lam^-i w[bB+i]``
+  is one scaled ``cumsum`` (``B`` bounded so that ``|lam|^-B <= 1e100``: no
+  overflow, and the rounding of the partial sums, scaled back by ``lam^j``,
+  stays at ``eps`` relative to ``x``), plus the carry ``lam^(j+1) x[bB-1]``
+  from the previous block -- itself a first-order recursion over the blocks
+  with the pole ``lam^B`` (``|lam^B| <= 1e-100`` for a stable pole: two terms
+  reach rounding; a Python loop over the blocks otherwise).
+* :func:`all_pole` (the ceiling's ARX simulations): blocks of ``B`` samples,
+  each the FIR of the block with the first ``B`` impulse-response samples
+  plus the free response to the last ``na`` outputs of the previous block.
 """
 
 import numpy as np
-from scipy.linalg import lapack
 
 __all__ = ["all_pole", "first_order"]
 
@@ -19,16 +26,15 @@ __all__ = ["all_pole", "first_order"]
 def all_pole(a, w):
     """``x = w / a(q^-1)`` from rest: ``x[k] = w[k] - sum_{i>=1} a_i x[k-i]`` (real ``a``, ``w``).
 
-    Short denominators: one banded solve (:func:`_banded`).  Long ones
-    (``na > 8``, where ``?tbtrs``'s column sweeps are ~10x slower than a filter
-    loop): blocks of ``B = max(4 na, 128)`` samples, each the FIR of the block
+    Short records (``T <= 2 B``): the sample recursion (:func:`_banded`).  Otherwise
+    blocks of ``B = max(4 na, 128)`` samples, each the FIR of the block
     with the first ``B`` impulse-response samples (one matrix product for all
     blocks) plus the free response ``Phi`` (``B x na``) to the last ``na``
     outputs of the previous block -- the same recursion in ``T / B``
     sequential steps.  That propagation through past outputs loses accuracy
     when the coefficients are large (a polynomial of many roots near the unit
     circle), so the result is checked by its residual ``a * x - w`` (a
-    convolution) and recomputed by the banded solve if it exceeds
+    convolution) and recomputed by the sample recursion if it exceeds
     ``1e-10 max|w|``.
 
     Parameters
@@ -53,7 +59,9 @@ def all_pole(a, w):
     W = w.reshape(T, -1)
     na = a.size - 1
     B = max(4 * na, 128)
-    if na <= 8 or T <= 2 * B:
+    if na == 0:
+        return W.copy().reshape(w.shape)
+    if T <= 2 * B:
         return _banded(a, W).reshape(w.shape)
     X = _blocked(a, W, B)
     res = max(float(np.max(np.abs(np.convolve(X[:, c], a)[:T] - W[:, c]))) for c in range(W.shape[1]))
@@ -87,27 +95,24 @@ def _blocked(a, W, B):
 
 
 def _banded(a, W):
-    """``?tbtrs`` solve of the unit lower-banded Toeplitz system of ``a`` for the columns of ``W`` (T, c)."""
+    """Direct recursion ``x[k] = W[k] - sum_i a_i x[k-i]`` for the columns of ``W`` (T, c) (a sample loop)."""
     T = W.shape[0]
-    cplx = np.iscomplexobj(a) or np.iscomplexobj(W)
-    dtype = complex if cplx else float
-    rhs = np.array(W, dtype=dtype, order="F")
-    na = min(a.size - 1, T - 1)
-    if na == 0:
-        return rhs
-    ab = np.empty((na + 1, T), dtype)
-    ab[:] = np.asarray(a[:na + 1], dtype)[:, None]  # lower band storage: ab[i, j] = M[j + i, j] = a_i
-    solve = lapack.ztbtrs if cplx else lapack.dtbtrs
-    x, info = solve(ab, rhs, uplo="L", diag="U", overwrite_b=1)
-    if info != 0:  # pragma: no cover - unit diagonal: LAPACK reports only argument errors
-        raise ValueError(f"?tbtrs failed (info={info})")
-    return x
+    na = a.size - 1
+    dtype = complex if (np.iscomplexobj(a) or np.iscomplexobj(W)) else float
+    x = np.zeros((T + na, W.shape[1]), dtype)  # na leading zeros: the record starts from rest
+    ar = np.asarray(a[1:], dtype)[::-1]  # a_na .. a_1 against x[k-na] .. x[k-1]
+    Wd = np.asarray(W, dtype)
+    for k in range(T):
+        x[k + na] = Wd[k] - ar @ x[k:k + na]
+    return x[na:]
 
 
-def first_order(lam, v):
-    """Strictly causal first-order recursion ``x[k+1] = lam x[k] + v[k]``, ``x[0] = 0``.
+def first_order(lam, v, x0=None):
+    """Strictly causal first-order recursion ``x[k+1] = lam x[k] + v[k]``, ``x[0] = x0`` (default 0).
 
-    ``x[k] = sum_{l<k} lam^(k-1-l) v[l]`` -- ``scipy.signal.lfilter([0, 1], [1, -lam], v)``.
+    ``x[k] = lam^k x0 + sum_{l<k} lam^(k-1-l) v[l]`` -- with ``x0 = 0``
+    ``scipy.signal.lfilter([0, 1], [1, -lam], v)``.  Blocked scaled cumulative
+    sums (module docstring).
 
     Parameters
     ----------
@@ -115,26 +120,52 @@ def first_order(lam, v):
         Pole.
     v : array_like, shape (..., T)
         Inputs, filtered along the last axis.
+    x0 : complex or float or array_like, shape (...), optional
+        Initial state(s).
 
     Returns
     -------
-    x : ndarray, shape of ``v`` (complex if ``lam`` or ``v`` is)
+    x : ndarray, shape of ``v`` (complex if ``lam``, ``v`` or ``x0`` is)
     """
     v = np.asarray(v)
     T = v.shape[-1]
-    cplx = np.iscomplexobj(v) or isinstance(lam, complex) or np.iscomplexobj(lam)
+    cplx = (np.iscomplexobj(v) or isinstance(lam, complex) or np.iscomplexobj(lam)
+            or (x0 is not None and np.iscomplexobj(x0)))
     dtype = complex if cplx else float
     out_shape = v.shape
-    if T <= 1:
+    if T == 0:
         return np.zeros(out_shape, dtype)
     vv = v.reshape(-1, T)
-    rhs = np.zeros((T, vv.shape[0]), dtype, order="F")
-    rhs[1:] = vv[:, :-1].T  # the one-sample delay: x[k] depends on v[:k]
-    ab = np.empty((2, T), dtype)
-    ab[0] = 1.0
-    ab[1] = -lam
-    solve = lapack.ztbtrs if cplx else lapack.dtbtrs
-    x, info = solve(ab, rhs, uplo="L", diag="U", overwrite_b=1)
-    if info != 0:  # pragma: no cover
-        raise ValueError(f"?tbtrs failed (info={info})")
-    return x.T.reshape(out_shape)
+    c = vv.shape[0]
+    w = np.zeros((c, T), dtype)  # x[k] = sum_{l<=k} lam^(k-l) w[l]: w[0] = x0, w[k] = v[k-1]
+    if x0 is not None:
+        w[:, 0] = np.broadcast_to(np.asarray(x0, dtype).reshape(-1), (c,))
+    w[:, 1:] = vv[:, :-1]
+    lam = complex(lam) if cplx else float(np.real(lam))
+    mag = abs(lam)
+    if mag == 0.0:
+        return w.reshape(out_shape)
+    lm = abs(np.log(mag))
+    B = T if lm < 230.0 / T else max(1, int(230.0 / lm))  # |lam|^(+-B) <= 1e100
+    nb = -(-T // B)
+    if nb * B != T:
+        w = np.concatenate([w, np.zeros((c, nb * B - T), dtype)], axis=1)
+    j = np.arange(B)
+    loglam = np.log(lam + 0j) if (cplx or lam < 0) else np.log(lam)
+    up = np.exp(j * loglam)  # lam^j
+    if not cplx:
+        up = up.real
+    X = w.reshape(c, nb, B) / up  # lam^-j w
+    np.cumsum(X, axis=2, out=X)
+    X *= up  # within-block responses from rest
+    if nb > 1:
+        e = X[:, :, B - 1]  # block-end values from rest
+        Lb = lam ** B if not cplx else np.exp(B * loglam)
+        E = e.copy()  # E_b = x at the end of block b = Lb E_{b-1} + e_b
+        if abs(Lb) < 1e-17:
+            E[:, 1:] += Lb * e[:, :-1]
+        else:
+            for b in range(1, nb):
+                E[:, b] += Lb * E[:, b - 1]
+        X[:, 1:, :] += (lam * up)[None, None, :] * E[:, :-1, None]  # lam^(j+1) x[bB - 1]
+    return X.reshape(c, nb * B)[:, :T].reshape(out_shape)

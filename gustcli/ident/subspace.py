@@ -13,7 +13,6 @@ depend on ``D``: the ``U_f`` projection removes every input term, direct or not.
 """
 
 import numpy as np
-import scipy.linalg
 
 from gustcli.errors import IdentificationError
 from gustcli.ident.pem import fit_linear_part, fit_percent, modal_from_ac, simulate_modal
@@ -152,12 +151,12 @@ def hankel_lq(u, y, s, *, method="gram"):
         G = hankel_gram(w, 2 * s, ncol)[np.ix_(perm, perm)]
         G[np.diag_indices_from(G)] += 1e-13 * np.trace(G)
         try:
-            L = scipy.linalg.cholesky(G, lower=True, check_finite=False)
+            L = np.linalg.cholesky(G)  # lower; numpy (LAPACK potrf): no scipy import on this path
         except np.linalg.LinAlgError:  # (near) noise-free data: Gram singular -> exact QR
             method = "qr"
     if method == "qr":
         H = block_hankel(w, 0, 2 * s, ncol)[perm]
-        R = scipy.linalg.qr(H.T, mode="r", overwrite_a=True, check_finite=False)[0]
+        R = np.linalg.qr(H.T, mode="r")
         L = R[: H.shape[0]].T
     elif L is None:
         raise ValueError(f"method must be 'gram' or 'qr'; got {method!r}")
@@ -182,7 +181,7 @@ def _oblique_gain(lq):
     """``K = L32 L22^-1``: the oblique projection ``Y_f /_{U_f} Z_p = K Z_p``."""
     L, i1, i2 = _lq_blocks(lq)
     L22 = L[i1:i2, i1:i2]
-    return scipy.linalg.solve_triangular(L22, L[i2:, i1:i2].T, lower=True, trans="T", check_finite=False).T
+    return np.linalg.solve(L22.T, L[i2:, i1:i2].T).T  # triangular: LU without pivoting = back substitution
 
 
 def observability_from_lq(lq, weighting="moesp"):

@@ -235,8 +235,6 @@ def fir_ceiling(u, y, start, *, delay=None, length=None, arx_orders=(10, 40, 80)
     length : int
         FIR length used.
     """
-    import scipy.linalg
-
     u = np.asarray(u, float)
     y = np.asarray(y, float)
     T, m = u.shape
@@ -271,7 +269,7 @@ def fir_ceiling(u, y, start, *, delay=None, length=None, arx_orders=(10, 40, 80)
     def solve(G, g):
         G = G.copy()
         G[np.diag_indices_from(G)] += 1e-10 * np.trace(G) / G.shape[0]
-        return scipy.linalg.solve(G, g, assume_a="pos", check_finite=False)
+        return np.linalg.solve(G, g)
 
     best = np.empty(p)
     # FIR: u lags 0..L-1 and a constant (the constant's rows from the lagged column sums)

@@ -172,7 +172,7 @@ def test_csv_fast_path_equals_the_pandas_reader(tmp_path):
     assert read_data(tmp_path / "run.csv").runs == ["A"]
 
 
-def test_identify_command_path_imports_neither_pandas_nor_scipy_signal(tmp_path):
+def test_identify_command_path_imports_neither_pandas_nor_scipy(tmp_path):
     rng = np.random.default_rng(4)
     (A, B, C, D), u, y = _data(T=3000)
     t = np.arange(u.shape[0]) * 1e-3
@@ -183,8 +183,8 @@ def test_identify_command_path_imports_neither_pandas_nor_scipy_signal(tmp_path)
     code = ("import sys; from gustcli.cli import main\n"
             f"sys.argv = ['gustcli', '-q', 'identify', {str(csv)!r}, '--order', '4', '-o', {str(tmp_path / 'm.npz')!r}]\n"
             "try:\n    main()\nexcept SystemExit as e:\n    assert not e.code, e.code\n"
-            "bad = [m for m in ('pandas', 'scipy.signal', 'scipy.special', 'scipy.stats', 'scipy.optimize') "
-            "if m in sys.modules]\nprint('LOADED', bad)")
+            "bad = [m for m in sys.modules if m.split('.')[0] in ('pandas', 'scipy', 'matplotlib')]\n"
+            "print('LOADED', bad)")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     assert "LOADED []" in r.stdout, r.stdout
