@@ -523,7 +523,7 @@ def identify_cmd(state, data_file, output, order, max_delay, holdout, nominal, n
     Columns: t [s] (uniform), u_<name> inputs, y_<name> outputs, optional run and
     op_<name> (operating point per run).  Per run: input-delay scan on the
     estimation part and d-1/d/d+1 refinement, mean removal, subspace
-    (MOESP/CVA/N4SID weightings, the best on the estimation data) initialisation,
+    (MOESP/CVA/N4SID weightings and state regressions, the best on the hold-out) initialisation,
     prediction-error refinement, validation fit on the held-out end (initial state
     estimated, and from zero state) beside a noise ceiling.  Writes an NPZ model
     set (with x0, stable per run) and a Parquet fit table; unstable models warn
