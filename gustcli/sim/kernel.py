@@ -39,7 +39,7 @@ special case ``x+ = A x + w[k]``), :func:`compile_seconds` (one-time JIT/cache-l
 import time
 
 import numpy as np
-from numba import njit
+from numba import njit, uint64
 
 __all__ = ["csr", "matrix", "closed_loop", "lti_states", "compile_seconds", "FEEDBACK"]
 
@@ -70,28 +70,119 @@ def csr(M, n_cols=None):
     return np.cumsum(indptr), cols.astype(np.int64), M[rows, cols].astype(np.float64)
 
 
-#: Columns with at least this fraction of nonzeros are stored dense (transposed) and multiplied
-#: column by column, which the compiler vectorises; the other columns are kept as sparse rows.
+#: Columns with at least this fraction of nonzeros (and at least :data:`DENSE_MIN` of them) are
+#: stored dense in row bands and multiplied four columns at a time, which the compiler vectorises.
 DENSE_FRACTION = 0.3
+DENSE_MIN = 4
+#: A dense column joins the current band while the band's row span grows by at most this factor
+#: and the column covers at least :data:`BAND_COVER` of it (else it starts a new band).  A band's
+#: first and last rows are then dropped while less than :data:`BAND_ROW` of their entries are
+#: nonzero (those entries stay sparse), and neighbouring bands left on the same rows are merged.
+BAND_GROW = 1.25
+BAND_COVER = 0.6
+BAND_ROW = 0.5
+#: Diagonals (offset ``c - r``) of the remaining entries with at least :data:`DIAG_MIN` nonzeros
+#: filling at least :data:`DIAG_FILL` of their span are stored as diagonal segments (the tdt2025
+#: rig's modal rows couple state ``i`` to ``i +- 12 t``: seven diagonals), vectorised the same way.
+DIAG_MIN = 8
+DIAG_FILL = 0.5
+
+
+def _bands(S, J):
+    """Group the dense columns ``J`` of ``S`` into row bands (:data:`BAND_GROW`, :data:`BAND_COVER`)."""
+    bands = []
+    for j in J:
+        rows = np.flatnonzero(S[:, j])
+        lo, hi = int(rows[0]), int(rows[-1]) + 1
+        if bands:
+            b = bands[-1]
+            ulo, uhi = min(b[1], lo), max(b[2], hi)
+            if uhi - ulo <= BAND_GROW * (b[2] - b[1]) and hi - lo >= BAND_COVER * (uhi - ulo):
+                b[0].append(j)
+                b[1], b[2] = ulo, uhi
+                continue
+        bands.append([[j], lo, hi])
+    for b in bands:
+        cols = b[0]
+        while b[2] > b[1] and np.count_nonzero(S[b[2] - 1, cols]) < BAND_ROW * len(cols):
+            b[2] -= 1
+        while b[2] > b[1] and np.count_nonzero(S[b[1], cols]) < BAND_ROW * len(cols):
+            b[1] += 1
+    merged = []
+    for b in bands:
+        if b[2] <= b[1]:
+            continue
+        if merged and merged[-1][1:] == b[1:]:
+            merged[-1][0].extend(b[0])
+        else:
+            merged.append(b)
+    return merged
 
 
 def matrix(M):
-    """Kernel form of a matrix: ``(indptr, indices, data, D, J)``.
+    """Kernel form of a matrix ``M`` (r, c): a tuple of 13 arrays, three parts summed in a fixed order.
 
-    ``J`` (int64) are the dense columns (at least :data:`DENSE_FRACTION` nonzero), ``D =
-    M[:, J].T`` (C-contiguous); ``(indptr, indices, data)`` are the compressed sparse rows of
-    the remaining columns.  A product ``M v`` sums, per output entry, the sparse products in
-    ascending column order, then adds the dense columns' products in ascending column order
-    (a fixed order: results are reproducible bit for bit).
+    1. compressed sparse rows ``(P, I, X)`` (:func:`csr`) of the entries not in 2 or 3;
+    2. diagonal segments ``(DO, DS, DL, DP, DV)``: entries ``(DS[i] + t, DS[i] + t + DO[i])``,
+       ``t < DL[i]``, values ``DV[DP[i] + t]`` -- diagonals of the entries not in 3 with at least
+       :data:`DIAG_MIN` nonzeros filling :data:`DIAG_FILL` of their span;
+    3. dense row bands ``(BC, BS, BL, BV, J)``: band ``b`` holds the columns ``J[i]``,
+       ``BC[b] <= i < BC[b + 1]``, over the rows ``BS[b] + t``, ``t < BL[b]``, values ``BV[i, t]``
+       (``BV`` zero-padded) -- the columns with at least :data:`DENSE_FRACTION` x r and
+       :data:`DENSE_MIN` nonzeros, grouped by :func:`_bands`.
+
+    A product ``M v`` sums, per output entry, the sparse products of its row (four partial sums
+    over the entries ``j mod 4`` in ascending column order, added as ``(s0 + s1) + (s2 + s3)``,
+    then the remainder), then the diagonals in ascending offset, then the bands' columns in
+    order (left to right, eight at a time): a fixed order, so results are reproducible bit for bit.
     """
-    M = np.asarray(M, dtype=float)
-    nnz_col = np.count_nonzero(M, axis=0) if M.size else np.zeros(M.shape[1] if M.ndim == 2 else 0, int)
-    dense = (nnz_col > 0) & (nnz_col >= DENSE_FRACTION * M.shape[0])
-    J = np.flatnonzero(dense).astype(np.int64)
+    M = np.array(M, dtype=float, ndmin=2)
+    r, c = M.shape
     S = M.copy()
-    S[:, J] = 0.0
+    nnz_col = np.count_nonzero(S, axis=0) if S.size else np.zeros(c, int)
+    bands = _bands(S, np.flatnonzero((nnz_col >= max(DENSE_MIN, 1)) & (nnz_col >= DENSE_FRACTION * r)))
+    bc, bs, bl, bv, J = [0], [], [], [], []
+    for cols, lo, hi in bands:
+        J.extend(cols)
+        bc.append(bc[-1] + len(cols))
+        bs.append(lo)
+        bl.append(hi - lo)
+        bv.append(S[lo:hi, cols].T)
+        S[lo:hi, cols] = 0.0
+    J = np.array(J, dtype=np.int64)
+    ds, dl, dv, do = [], [], [], []
+    if S.size:
+        rr, cc = np.nonzero(S)
+        off = cc - rr
+        for d in np.unique(off):
+            rows = rr[off == d]
+            span = rows[-1] + 1 - rows[0]
+            if rows.size >= DIAG_MIN and rows.size >= DIAG_FILL * span:
+                t = np.arange(rows[0], rows[-1] + 1)
+                do.append(d)
+                ds.append(rows[0])
+                dl.append(span)
+                dv.append(S[t, t + d].copy())
+                S[t, t + d] = 0.0
     P, I, X = csr(S)  # noqa: E741
-    return P, I, X, np.ascontiguousarray(M[:, J].T), J
+    i64 = np.int64
+    BV = np.zeros((J.size, max(bl, default=0)))  # one row per dense column, zero-padded
+    for b, vals in enumerate(bv):
+        BV[bc[b]:bc[b + 1], :bl[b]] = vals
+    return (P, I, X, np.asarray(do, dtype=i64)) + _segments(ds, dl, dv) + (
+        np.asarray(bc, dtype=i64), np.asarray(bs, dtype=i64), np.asarray(bl, dtype=i64), BV, J)
+
+
+def _segments(starts, lengths, values):
+    """Pack segments as ``(start (s,), length (s,), pointer (s,), values)`` (int64 / float64);
+    segment ``i``'s values ``values[i]`` (flat) start at ``pointer[i]``."""
+    sizes = np.array([v.size for v in values], dtype=np.int64)
+    ptr = np.zeros(sizes.size, dtype=np.int64)
+    if sizes.size:
+        ptr[1:] = np.cumsum(sizes)[:-1]
+    vals = np.concatenate(values) if len(values) else np.zeros(0)
+    return (np.asarray(starts, dtype=np.int64), np.asarray(lengths, dtype=np.int64), ptr,
+            vals.astype(np.float64))
 
 
 # Inside the loops no array view is created (a view costs an atomic reference-count update in
@@ -99,35 +190,84 @@ def matrix(M):
 # arrays are written element by element, matrices are unpacked once before the loop.
 
 @njit(cache=True, inline="always")
-def _mv(P, I, X, D, J, v, out):  # noqa: E741
+def _mv(P, I, X, DO, DS, DL, DP, DV, BC, BS, BL, BV, J, v, out):  # noqa: E741
     """``out = M v`` for ``M`` in kernel form (:func:`matrix`), unpacked."""
+    # The "< 0" guards tell the compiler that the indices are non-negative: without them every
+    # index gets a negative-index wraparound branch and the loops are not vectorised (four times
+    # slower); they are never taken for a matrix built by matrix().
     nr = P.size - 1
     for r in range(nr):
-        s = 0.0
-        for j in range(P[r], P[r + 1]):
-            s += X[j] * v[I[j]]
+        j, e = P[r], P[r + 1]
+        if j < 0:
+            continue
+        s0 = s1 = s2 = s3 = 0.0
+        while j + 4 <= e:
+            s0 += X[j] * v[uint64(I[j])]
+            s1 += X[j + 1] * v[uint64(I[j + 1])]
+            s2 += X[j + 2] * v[uint64(I[j + 2])]
+            s3 += X[j + 3] * v[uint64(I[j + 3])]
+            j += 4
+        s = (s0 + s1) + (s2 + s3)
+        while j < e:
+            s += X[j] * v[uint64(I[j])]
+            j += 1
         out[r] = s
-    for jj in range(J.size):
-        vj = v[J[jj]]
-        for r in range(nr):
-            out[r] += D[jj, r] * vj
+    for d in range(DO.size):
+        r0, c0, p = DS[d], DS[d] + DO[d], DP[d]
+        if r0 < 0 or c0 < 0 or p < 0:
+            continue
+        for t in range(DL[d]):
+            out[r0 + t] += DV[p + t] * v[c0 + t]
+    for b in range(BS.size):
+        r0, L, j, e = BS[b], BL[b], BC[b], BC[b + 1]
+        if r0 < 0 or L < 0 or j < 0:
+            continue
+        while j + 8 <= e:  # eight columns per pass: out = ((out + c0 v0) + c1 v1) + ... + c7 v7
+            v0, v1, v2, v3 = v[J[j]], v[J[j + 1]], v[J[j + 2]], v[J[j + 3]]
+            v4, v5, v6, v7 = v[J[j + 4]], v[J[j + 5]], v[J[j + 6]], v[J[j + 7]]
+            for t in range(L):
+                out[r0 + t] = (out[r0 + t] + BV[j, t] * v0 + BV[j + 1, t] * v1 + BV[j + 2, t] * v2
+                               + BV[j + 3, t] * v3 + BV[j + 4, t] * v4 + BV[j + 5, t] * v5
+                               + BV[j + 6, t] * v6 + BV[j + 7, t] * v7)
+            j += 8
+        if j + 4 <= e:  # then four, two, one
+            v0, v1, v2, v3 = v[J[j]], v[J[j + 1]], v[J[j + 2]], v[J[j + 3]]
+            for t in range(L):
+                out[r0 + t] = (out[r0 + t] + BV[j, t] * v0 + BV[j + 1, t] * v1 + BV[j + 2, t] * v2
+                               + BV[j + 3, t] * v3)
+            j += 4
+        if j + 2 <= e:
+            v0, v1 = v[J[j]], v[J[j + 1]]
+            for t in range(L):
+                out[r0 + t] = out[r0 + t] + BV[j, t] * v0 + BV[j + 1, t] * v1
+            j += 2
+        if j < e:
+            vj = v[J[j]]
+            for t in range(L):
+                out[r0 + t] += BV[j, t] * vj
+
+
+@njit(cache=True, inline="always")
+def _mvt(M, v, out):
+    """``out = M v`` for ``M`` a kernel-form tuple (:func:`matrix`)."""
+    _mv(M[0], M[1], M[2], M[3], M[4], M[5], M[6], M[7], M[8], M[9], M[10], M[11], M[12], v, out)
 
 
 @njit(cache=True)
-def _loop(n, Pm, Cm, w, wx, has_wx, wy, Cu, Cc, wc, has_wc, wu, has_wu, F, has_filt,
-          ramp, lo, hi, rate, a0, fb_applied, x0, xc0, f0, X, XC, YM, U, CMD, APP):
-    """Steps 1-6 with the products merged: ``Pm = [A_p B_p B_w]``, ``Cu = [A_c B_cu B_cy]``,
-    ``F = [[P_f G_f], [C_f D_f]]`` (one matrix-vector product per update).
+def _loop(n, Pm, Cy, meas, w, wx, has_wx, wy, wys, Cu, Cc, wc, has_wc, wu, has_wu, F, has_filt,
+          ramp, lo, hi, rate, has_rate, a0, fb_applied, x0, xc0, f0, store_x, Rc, X, XC, Y, U, CMD, APP, REC):
+    """Steps 1-6 with the products merged: ``Pm = [A_p B_p B_w]``, ``Cy = [C 0 D_w]``,
+    ``Cu = [A_c B_cu B_cy]``, ``F = [[P_f G_f], [C_f D_f]]`` (one matrix-vector product per
+    update, on ``[x; a; w[k]]`` for the plant).  All outputs ``y = C x + D_w w[k] + w_y[k]`` are
+    recorded in ``Y`` (``w_y[k]`` scaled per column by ``wys``); the controller reads ``y[meas]``;
+    ``rate`` is read only when ``has_rate``.  ``X`` and ``XC`` are written only when
+    ``store_x``; ``REC[k] = R_c x_c[k]``.
 
     The output arrays ``X .. APP`` are allocated by the caller with NumPy, which asks the kernel
     for huge pages; arrays allocated here took one page fault per 4 KiB (about a third of the
     loop's time on the loaded benchmark machine)."""
-    nx, nc, m, q, nf, nw = x0.size, xc0.size, lo.size, wy.shape[1], f0.size, w.shape[1]
-    PmP, PmI, PmX, PmT, PmD = Pm
-    CmP, CmI, CmX, CmT, CmD = Cm
-    CuP, CuI, CuX, CuT, CuD = Cu
-    CcP, CcI, CcX, CcT, CcD = Cc
-    FP, FI, FX, FT, FD = F
+    nx, nc, m, q, ny, nf, nw = x0.size, xc0.size, lo.size, meas.size, wy.shape[1], f0.size, w.shape[1]
+    nr = REC.shape[1]
     a = a0.copy()
     xa = np.empty(nx + m + nw)     # [x; a; w[k]]
     v = np.empty(nc + m + q)       # [x_c; u or a; y_m]
@@ -135,25 +275,38 @@ def _loop(n, Pm, Cm, w, wx, has_wx, wy, Cu, Cc, wc, has_wc, wu, has_wu, F, has_f
     fo = np.empty(nf + m)          # [f+; cmd]
     xp = np.empty(nx)
     xn = np.empty(nc)
-    ym = np.empty(q)
+    yb = np.empty(ny)
+    rc = np.empty(nr)
     uc = np.empty(m)
     cmd = np.empty(m)
     for i in range(nx):
         xa[i] = x0[i]
-        X[0, i] = x0[i]
+        if store_x:
+            X[0, i] = x0[i]
+    for i in range(m):
+        xa[nx + i] = a0[i]
     for i in range(nc):
         v[i] = xc0[i]
-        XC[0, i] = xc0[i]
+        if store_x:
+            XC[0, i] = xc0[i]
     for i in range(nf):
         fu[i] = f0[i]
     for k in range(n):
-        # 1. measured outputs (xa[:nx] = x[k])
-        _mv(CmP, CmI, CmX, CmT, CmD, xa, ym)
+        # 1. plant outputs (xa = [x[k]; a[k-1]; w[k]]); the measured ones go to the controller input v
+        for i in range(nw):
+            xa[nx + m + i] = w[k, i]
+        _mvt(Cy, xa, yb)
+        for i in range(ny):
+            yb[i] += wy[k, i] * wys[i]
+            Y[k, i] = yb[i]
         for i in range(q):
-            ym[i] += wy[k, i]
-            YM[k, i] = ym[i]
+            v[nc + m + i] = yb[meas[i]]
+        if nr:
+            _mvt(Rc, v, rc)
+            for i in range(nr):
+                REC[k, i] = rc[i]
         # 2. ramped controller output (v[:nc] = x_c[k])
-        _mv(CcP, CcI, CcX, CcT, CcD, v, uc)
+        _mvt(Cc, v, uc)
         g = ramp[k]
         for i in range(m):
             ui = g * (uc[i] + wu[k, i]) if has_wu else g * uc[i]
@@ -162,7 +315,7 @@ def _loop(n, Pm, Cm, w, wx, has_wx, wy, Cu, Cc, wc, has_wc, wu, has_wu, F, has_f
             U[k, i] = ui
         # 3. command filter
         if has_filt:
-            _mv(FP, FI, FX, FT, FD, fu, fo)
+            _mvt(F, fu, fo)
             for i in range(nf):
                 fu[i] = fo[i]
             for i in range(m):
@@ -174,11 +327,12 @@ def _loop(n, Pm, Cm, w, wx, has_wx, wy, Cu, Cc, wc, has_wc, wu, has_wu, F, has_f
         for i in range(m):
             c = cmd[i]
             CMD[k, i] = c
-            r = rate[k, i]
-            if c > a[i] + r:
-                c = a[i] + r
-            elif c < a[i] - r:
-                c = a[i] - r
+            if has_rate:
+                r = rate[k, i]
+                if c > a[i] + r:
+                    c = a[i] + r
+                elif c < a[i] - r:
+                    c = a[i] - r
             if c > hi[i]:
                 c = hi[i]
             elif c < lo[i]:
@@ -188,31 +342,28 @@ def _loop(n, Pm, Cm, w, wx, has_wx, wy, Cu, Cc, wc, has_wc, wu, has_wu, F, has_f
         # 5. controller update
         for i in range(m):
             v[nc + i] = a[i] if fb_applied else uc[i]
-        for i in range(q):
-            v[nc + m + i] = ym[i]
-        _mv(CuP, CuI, CuX, CuT, CuD, v, xn)
+        _mvt(Cu, v, xn)
         for i in range(nc):
             xi = xn[i] + wc[k, i] if has_wc else xn[i]
             v[i] = xi
-            XC[k + 1, i] = xi
+            if store_x:
+                XC[k + 1, i] = xi
         # 6. plant update
         for i in range(m):
             xa[nx + i] = a[i]
-        for i in range(nw):
-            xa[nx + m + i] = w[k, i]
-        _mv(PmP, PmI, PmX, PmT, PmD, xa, xp)
+        _mvt(Pm, xa, xp)
         for i in range(nx):
             xi = xp[i] + wx[k, i] if has_wx else xp[i]
             xa[i] = xi
-            X[k + 1, i] = xi
-    return X, XC, YM, U, CMD, APP, fu[:nf].copy()
+            if store_x:
+                X[k + 1, i] = xi
+    return X, XC, Y, U, CMD, APP, REC, fu[:nf].copy(), xa[:nx].copy(), v[:nc].copy()
 
 
 @njit(cache=True)
 def _lti(Pm, w, x0, X):
     """``x+ = [A B] [x; w[k]]`` with ``Pm = [A B]`` in kernel form."""
     n, nx, nw = w.shape[0], x0.size, w.shape[1]
-    P, I, Xd, D, J = Pm  # noqa: E741
     xw = np.empty(nx + nw)
     xp = np.empty(nx)
     for i in range(nx):
@@ -221,7 +372,7 @@ def _lti(Pm, w, x0, X):
     for k in range(n):
         for i in range(nw):
             xw[nx + i] = w[k, i]
-        _mv(P, I, Xd, D, J, xw, xp)
+        _mvt(Pm, xw, xp)
         for i in range(nx):
             xw[i] = xp[i]
             X[k + 1, i] = xp[i]
@@ -246,7 +397,8 @@ def _c(a):
 
 
 def closed_loop(n, plant, controller, *, lo, hi, ramp=None, rate=None, a0=None, filt=None,
-                feedback="output", w=None, wx=None, wy=None, wc=None, wu=None, x0=None, xc0=None, f0=None):
+                feedback="output", w=None, wx=None, wy=None, wc=None, wu=None, x0=None, xc0=None, f0=None,
+                meas=None, states=True, record=None, wy_scale=None):
     """Run ``n`` samples of the closed loop of the module docstring (steps 1-6).
 
     Parameters
@@ -254,8 +406,10 @@ def closed_loop(n, plant, controller, *, lo, hi, ramp=None, rate=None, a0=None, 
     n : int
         Number of samples.
     plant : tuple of array_like
-        ``(A_p (nx, nx), B_p (nx, m), C_m (q, nx))``: state update, command input, measured rows;
-        optionally a fourth entry ``B_w (nx, nw)``, the input matrix of ``w``.
+        ``(A_p (nx, nx), B_p (nx, m), C (ny, nx))``: state update, command input, output rows
+        (all read by the controller, or the rows ``meas``); optionally a fourth entry
+        ``B_w (nx, nw)``, the input matrix of ``w``, and a fifth ``D_w (ny, nw)``, its
+        feedthrough to the outputs: ``y = C x + D_w w[k] + w_y[k]``.
     controller : tuple of array_like
         ``(A_c (nc, nc), B_cu (nc, m), B_cy (nc, q), C_c (m, nc))``; ``nc`` may be 0.
     lo, hi : array_like, shape (m,)
@@ -272,25 +426,40 @@ def closed_loop(n, plant, controller, *, lo, hi, ramp=None, rate=None, a0=None, 
         Feed ``B_cu`` with the ramped controller output or with the applied (limited) command.
     w : array_like, shape (n, nw), optional
         Exogenous plant input (gust), entering through ``B_w`` (cheaper than a full ``w_x``).
-    wx : (n, nx), wy : (n, q), wc : (n, nc), wu : (n, m) array_like, optional
-        Exogenous terms of the plant state, measured outputs, controller state and controller
+    wx : (n, nx), wy : (n, ny), wc : (n, nc), wu : (n, m) array_like, optional
+        Exogenous terms of the plant state, outputs, controller state and controller
         output (gust, sensor noise, external signals); default zero.
     x0 : (nx,), xc0 : (nc,), f0 : (nf,) array_like, optional
         Initial states (default zero).
+    meas : array_like of int, shape (q,), optional
+        Rows of ``C`` read by the controller (default all: ``q = ny``).  The other rows are
+        outputs only, computed in the loop (no state record needed to form them).
+    states : bool
+        Record the state sequences ``x`` and ``xc`` (else only their final values).
+    wy_scale : array_like, shape (ny,), optional
+        Factor per output of ``w_y`` (e.g. sensor noise sigmas with ``w_y`` unit noise; default 1).
+    record : array_like, shape (r, nc), optional
+        Controller-state combinations recorded every sample: ``rec[k] = record @ xc[k]``.
 
     Returns
     -------
     dict
-        ``x`` (n + 1, nx) and ``xc`` (n + 1, nc) states (row k: before sample k's update),
-        ``y`` (n, q) measured outputs, ``u`` (n, m) ramped controller output, ``cmd`` (n, m)
-        filtered command before the limits, ``applied`` (n, m), ``f`` (nf,) final filter state.
+        ``x`` (n + 1, nx) and ``xc`` (n + 1, nc) states (row k: before sample k's update; None
+        unless ``states``), ``x_end`` (nx,) and ``xc_end`` (nc,) final states, ``y`` (n, ny)
+        outputs, ``u`` (n, m) ramped controller output, ``cmd`` (n, m) filtered command before
+        the limits, ``applied`` (n, m), ``rec`` (n, r) (None without ``record``), ``f`` (nf,)
+        final filter state.
     """
     if feedback not in FEEDBACK:
         raise ValueError(f"feedback must be one of {FEEDBACK}, got {feedback!r}")
     n = int(n)
     Ap, Bp, Cm = (np.asarray(M, dtype=float) for M in plant[:3])
     Ac, Bcu, Bcy, Cc = (np.asarray(M, dtype=float) for M in controller)
-    nx, m, q = Ap.shape[0], Bp.shape[1], Cm.shape[0]
+    nx, m, ny = Ap.shape[0], Bp.shape[1], Cm.shape[0]
+    meas = np.arange(ny, dtype=np.int64) if meas is None else np.asarray(meas, dtype=np.int64).reshape(-1)
+    if meas.size and (meas.min() < 0 or meas.max() >= ny):
+        raise ValueError(f"meas must index the {ny} output rows, got {meas.tolist()}")
+    q = meas.size
     nc = Ac.shape[0]
     Ac, Bcu, Bcy, Cc = Ac.reshape(nc, nc), Bcu.reshape(nc, m), Bcy.reshape(nc, q), Cc.reshape(m, nc)
     lo = np.broadcast_to(np.asarray(lo, dtype=float), (m,)).copy()
@@ -298,8 +467,9 @@ def closed_loop(n, plant, controller, *, lo, hi, ramp=None, rate=None, a0=None, 
     ramp = np.ones(n) if ramp is None else _c(np.asarray(ramp, dtype=float)[:n])
     if ramp.shape != (n,):
         raise ValueError(f"ramp must have shape ({n},), got {ramp.shape}")
-    r = np.inf if rate is None else np.asarray(rate, dtype=float)
-    rate = np.array(np.broadcast_to(r, (n, m)), dtype=float, order="C")  # a writable copy: one signature
+    has_rate = rate is not None
+    rate = np.array(np.broadcast_to(np.asarray(rate, dtype=float), (n, m)), dtype=float, order="C") \
+        if has_rate else np.zeros((0, m))  # a writable copy: one signature
     a0 = np.zeros(m) if a0 is None else np.asarray(a0, dtype=float).reshape(m).copy()
     if filt is None:
         nf = 0
@@ -315,15 +485,22 @@ def closed_loop(n, plant, controller, *, lo, hi, ramp=None, rate=None, a0=None, 
         w = _rows(w, n, Bw.shape[1], "w")
     else:
         Bw, w = np.zeros((nx, 0)), np.zeros((n, 0))
-    X, XC, YM, U, CMD, APP, f = _loop(
-        n, matrix(np.hstack([Ap, Bp, Bw])), matrix(Cm), w, _rows(wx, n, nx, "wx", True), wx is not None,
-        _rows(wy, n, q, "wy"),
+    nw = Bw.shape[1]
+    Dw = np.asarray(plant[4], dtype=float).reshape(ny, nw) if len(plant) > 4 else np.zeros((ny, nw))
+    R = np.zeros((0, nc)) if record is None else np.asarray(record, dtype=float).reshape(-1, nc)
+    states = bool(states)
+    X, XC, Y, U, CMD, APP, REC, f, x_end, xc_end = _loop(
+        n, matrix(np.hstack([Ap, Bp, Bw])), matrix(np.hstack([Cm, np.zeros((ny, m)), Dw])), meas, w,
+        _rows(wx, n, nx, "wx", True), wx is not None,
+        _rows(wy, n, ny, "wy"),
+        np.ones(ny) if wy_scale is None else np.broadcast_to(np.asarray(wy_scale, dtype=float), (ny,)).copy(),
         matrix(np.hstack([Ac, Bcu, Bcy])), matrix(Cc), _rows(wc, n, nc, "wc", True), wc is not None,
         _rows(wu, n, m, "wu", True), wu is not None, matrix(np.block([[Pf, Gf], [Cf, Df]])), filt is not None,
-        ramp, lo, hi, rate, a0, feedback == "applied", x0, xc0, f0,
-        np.empty((n + 1, nx)), np.empty((n + 1, nc)), np.empty((n, q)), np.empty((n, m)), np.empty((n, m)),
-        np.empty((n, m)))
-    return {"x": X, "xc": XC, "y": YM, "u": U, "cmd": CMD, "applied": APP, "f": f}
+        ramp, lo, hi, rate, has_rate, a0, feedback == "applied", x0, xc0, f0, states, matrix(R),
+        np.empty((n + 1, nx) if states else (0, nx)), np.empty((n + 1, nc) if states else (0, nc)),
+        np.empty((n, ny)), np.empty((n, m)), np.empty((n, m)), np.empty((n, m)), np.empty((n, R.shape[0])))
+    return {"x": X if states else None, "xc": XC if states else None, "x_end": x_end, "xc_end": xc_end,
+            "y": Y, "u": U, "cmd": CMD, "applied": APP, "rec": None if record is None else REC, "f": f}
 
 
 def lti_states(A, w, x0, B=None):

@@ -231,103 +231,129 @@ def _rig_noise(rig, n):
     """The next ``n`` rows of the rig's noise stream, as ``n`` calls of ``rig._noise()`` return them.
 
     ``RigSimulator._noise`` serves rows from blocks of 4096 drawn with ``standard_normal`` and passed
-    through ``_noise_rows`` (which adds the sniffer turbulence); the blocks are taken here whole (same
-    draws, same order: identical values).
+    through ``_noise_rows`` (which adds the sniffer turbulence).  Here the rest of the current block
+    is copied, the whole blocks are drawn straight into the result (``standard_normal(out=...)`` fills
+    in the same C order as ``standard_normal(shape)``: same draws, same order, identical values) and
+    the last, partly used block is left in the rig's buffer, as ``_noise()`` would have left it.
     """
     p = len(rig.output_names)
-    parts = []
-    while n > 0:
-        if rig._noise_i >= rig._noise_buf.shape[0]:  # refill exactly as RigSimulator._noise does
-            rig._noise_buf = rig._noise_rows(rig._rng.standard_normal((4096, p)))
-            rig._noise_i = 0
+    E = np.empty((n, p))
+    i = 0
+    if rig._noise_i < rig._noise_buf.shape[0]:  # rest of the current block
         take = min(n, rig._noise_buf.shape[0] - rig._noise_i)
-        parts.append(rig._noise_buf[rig._noise_i:rig._noise_i + take])
+        E[:take] = rig._noise_buf[rig._noise_i:rig._noise_i + take]
         rig._noise_i += take
-        n -= take
-    return np.concatenate(parts) if parts else np.empty((0, p))
+        i = take
+    while n - i >= _NOISE_BLOCK:  # whole blocks, drawn in place
+        blk = E[i:i + _NOISE_BLOCK]
+        rig._rng.standard_normal(out=blk)
+        rig._noise_rows(blk)  # in place (adds the sniffer turbulence)
+        i += _NOISE_BLOCK
+        rig._noise_buf, rig._noise_i = np.zeros((0, p)), 0  # used up: the next _noise() refills
+    if i < n:  # a last block, partly used
+        rig._noise_buf = rig._noise_rows(rig._rng.standard_normal((_NOISE_BLOCK, p)))
+        rig._noise_i = n - i
+        E[i:] = rig._noise_buf[:n - i]
+    return E
 
 
-def _rig_drive(rig, n):
+#: Rows per noise block of ``RigSimulator._noise`` (its refill size).
+_NOISE_BLOCK = 4096
+
+
+def _rig_inputs(rig, n):
     """State-independent terms of ``n`` samples of ``RigSimulator.measure()``/``step()`` from ``rig.k``.
 
-    Returns ``(DgG, g_mid, vane, SE)``: ``Dg @ g(t_k)``, ``g(t_k + dt/2)``, the vane angle
-    at t_k and the sensor noise ``sigma * e`` (None when the rig is noise-free); the noise
-    rows are drawn from the rig's own stream (which is advanced by ``n`` measurements).
+    Returns ``(G, E)``: ``G`` (n, 9) the gust ``g(t_k + dt/2)`` of the state update, ``g(t_k)``
+    of the output feedthrough (``RigSimulator._gust``: vane angle, rate, acceleration at the
+    model, angle at the sniffer) and the vane angle at ``t_k``; ``E`` (n, p) the unit noise rows
+    (zeros when the rig is noise-free) drawn from the rig's own stream, which is advanced by ``n``
+    samples (scaled by ``rig._sigma`` in the kernel).
+
+    All sines are of one phase ``pm = w (t_k - t_model) + theta_0`` shifted by constants, formed by
+    angle addition from ``sin pm`` and ``cos pm`` (``RigSimulator`` calls ``sin`` on each shifted
+    argument: the same values to round-off, about 1e-15 of the amplitude).
     """
-    m = rig._m
-    k = rig.k + np.arange(n)
-    t = k * rig.dt
-    t_mid = (k + 0.5) * rig.dt
-    f = rig.freq_hz
-    if f:
-        w = 2.0 * math.pi * f
+    p = len(rig.output_names)
+    E = _rig_noise(rig, n) if rig.noise else np.zeros((n, p))
+    G = np.zeros((n, 9))
+    if rig.freq_hz:
+        w = 2.0 * math.pi * rig.freq_hz
         a = rig.amp_deg
-        ph = rig.phase_rad
+        pm = w * ((rig.k + np.arange(n)) * rig.dt - rig.t_model) + rig.phase_rad
+        s, c = np.sin(pm), np.cos(pm)
 
-        def gust(tt):
-            pm = w * (tt - rig.t_model) + ph
-            sm = a * np.sin(pm)
-            return np.stack([sm, a * w * np.cos(pm), -w * w * sm, a * np.sin(w * (tt - rig.t_snf) + ph)], axis=1)
+        def shifted(d):  # a sin(pm + d), a w cos(pm + d)
+            cd, sd = math.cos(d), math.sin(d)
+            return a * (s * cd + c * sd), (a * w) * (c * cd - s * sd)
 
-        g_out, g_mid = gust(t), gust(t_mid)
-        vane = rig.amp_deg * np.sin(2.0 * math.pi * rig.freq_hz * t + rig.phase_rad)
-    else:
-        g_out = g_mid = np.zeros((n, 4))
-        vane = np.zeros(n)
-    SE = rig._sigma * _rig_noise(rig, n) if rig.noise else None
-    return _gemv_rows(m.Dg, g_out), g_mid, vane, SE
+        for col, d in ((0, 0.5 * w * rig.dt), (4, 0.0)):  # mid-sample (state update), sample (outputs)
+            sm, cm = (a * s, (a * w) * c) if d == 0.0 else shifted(d)
+            G[:, col], G[:, col + 1], G[:, col + 2] = sm, cm, (-w * w) * sm
+            G[:, col + 3] = shifted(d + w * (rig.t_model - rig.t_snf))[0]
+        G[:, 8] = shifted(w * rig.t_model)[0]  # vane angle at the vanes, sin(w t_k + theta_0)
+    return G, E
 
 
-def _rig_outputs(CZ, DgG, vane, SE):
-    """``measure()`` rows from ``C @ z`` rows: ``r_[C z + Dg g, vane] (+ sigma e)``."""
-    Y = np.empty((CZ.shape[0], CZ.shape[1] + 1))
-    np.add(CZ, DgG, out=Y[:, :-1])
-    Y[:, -1] = vane
-    return Y if SE is None else Y + SE
+def _rig_plant(rig):
+    """The rig in kernel form ``(Ad, Bu, C_y, B_w, D_w)`` for :func:`_rig_inputs`' ``G``: outputs
+    all ``measure()`` columns (``C`` and a zero row for the vane), ``B_w = [Bg 0 0]``,
+    ``D_w = [[0 Dg 0], [0 0 1]]``."""
+    m = rig._m
+    nz, p0 = m.Ad.shape[0], m.C.shape[0]
+    Cy = np.vstack([m.C, np.zeros((1, nz))])
+    Dw = np.zeros((p0 + 1, 9))
+    Dw[:p0, 4:8] = m.Dg
+    Dw[p0, 8] = 1.0
+    return m.Ad, m.Bu, Cy, np.hstack([m.Bg, np.zeros((nz, 5))]), Dw
 
 
 def _open_loop_rig(rig, n):
-    """``n`` samples of measure()/step(zeros) on a RigSimulator through the compiled kernel."""
-    from gustcli.sim.kernel import lti_states
+    """``n`` samples of measure()/step(zeros) on a RigSimulator through the compiled kernel.
 
-    m = rig._m
-    DgG, g_mid, vane, SE = _rig_drive(rig, n)
-    u0 = np.clip(np.zeros(3), rig._lo, rig._hi)
-    # x+ = Ad x + [Bu Bg] [u0; g(t_k + dt/2)]
-    Z = lti_states(m.Ad, np.hstack([np.broadcast_to(u0, (n, 3)), g_mid]), rig.z, B=np.hstack([m.Bu, m.Bg]))
-    rig.z = Z[n].copy()
+    The kernel with no controller: its command is 0, clipped to the limits as ``step()`` does.
+    """
+    from gustcli.sim.kernel import closed_loop
+
+    G, E = _rig_inputs(rig, n)
+    z0 = np.zeros((0, 0))
+    out = closed_loop(n, _rig_plant(rig), (z0, np.zeros((0, 3)), z0, np.zeros((3, 0))),
+                      lo=rig._lo, hi=rig._hi, w=G, wy=E, wy_scale=rig._sigma, meas=np.zeros(0, dtype=int),
+                      x0=rig.z, states=False)
+    rig.z = out["x_end"]
     rig.k += n
-    rig._u_last = u0
-    return _rig_outputs(Z[:n] @ m.C.T, DgG, vane, SE)
+    rig._u_last = np.clip(np.zeros(3), rig._lo, rig._hi)
+    return out["y"]
 
 
 def _run_feedback_rig(rig, ctrl, n_steps, ramp, ext=None, record=None):
-    """:func:`run_feedback` on a RigSimulator: the same loop in the compiled kernel (:mod:`gustcli.sim.kernel`)."""
+    """:func:`run_feedback` on a RigSimulator: the same loop in the compiled kernel (:mod:`gustcli.sim.kernel`).
+
+    All ``measure()`` columns are formed in the kernel (``C z + Dg g`` plus the precomputed vane and
+    noise terms); the controller reads the measured rows; the states are not recorded (``record``
+    rows are formed in the kernel).
+    """
     from gustcli.sim.kernel import closed_loop
 
-    mr = rig._m
     midx = _rig_meas_index(rig, ctrl)
     n = n_steps
     ns = ctrl.B_s.shape[1]
     ext = np.zeros((n, ns)) if ext is None else np.ascontiguousarray(ext[:n], dtype=float)
-    DgG, g_mid, vane, SE = _rig_drive(rig, n)
-    wy = DgG[:, midx] if SE is None else DgG[:, midx] + SE[:, midx]
+    G, E = _rig_inputs(rig, n)
     # commands clipped by the rig (step 4 of the kernel); the estimator is fed the ramped
     # controller output u (feedback="output"), as measure()/step() did
     # the gust enters the rig through Bg (plant input w), the external signal the controller
     # through B_s and D_s
-    out = closed_loop(n, (mr.Ad, mr.Bu, mr.C[midx], mr.Bg), (ctrl.A, ctrl.B_u, ctrl.B_y, ctrl.C),
+    out = closed_loop(n, _rig_plant(rig), (ctrl.A, ctrl.B_u, ctrl.B_y, ctrl.C),
                       lo=rig._lo, hi=rig._hi, ramp=np.asarray(ramp, dtype=float)[:n], filt=ctrl.filt,
-                      feedback="output", w=g_mid, wy=wy, wc=_gemv_rows(ctrl.B_s, ext) if ns else None,
-                      wu=_gemv_rows(ctrl.D_s, ext) if ns else None, x0=rig.z)
-    Z, XI = out["x"], out["xc"]
-    rig.z = Z[n].copy()
+                      feedback="output", w=G, wy=E, wy_scale=rig._sigma, wc=_gemv_rows(ctrl.B_s, ext) if ns else None,
+                      wu=_gemv_rows(ctrl.D_s, ext) if ns else None, x0=rig.z, meas=midx, states=False,
+                      record=record)
+    rig.z = out["x_end"]
     rig.k += n
     if n:
         rig._u_last = out["applied"][n - 1].copy()
-    Y = _rig_outputs(Z[:n] @ mr.C.T, DgG, vane, SE)
-    REC = None if record is None else XI[:n] @ np.asarray(record, dtype=float).T
-    return {"y": Y, "u": out["u"], "cmd": out["cmd"], "rec": REC}
+    return {"y": out["y"], "u": out["u"], "cmd": out["cmd"], "rec": out["rec"]}
 
 
 def filter_signal(ctrl, s):
