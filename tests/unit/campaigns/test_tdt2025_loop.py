@@ -112,3 +112,21 @@ def test_rms_window_never_includes_the_ramp(tmp_path):
     (proj / "pipelines" / "tdt2025.toml").write_text(text.replace(old, "window_start_s = 7.0", 1))
     with pytest.raises(CampaignError, match="window_start_s"):
         load_campaign(proj, "tdt2025")
+
+
+@pytest.mark.parametrize("pre", [0, 37, 4096, 5000])
+def test_noise_blocks_are_the_rig_stream_bit_for_bit(pre):
+    """_rig_noise takes the rig's noise rows exactly as n calls of RigSimulator._noise() would (same draws in
+    the same order, sniffer turbulence included), and leaves the stream where those calls leave it."""
+    ref, fast = (rig_mod.RigSimulator(freq_hz=1.0, seed=8) for _ in range(2))
+    assert ref._turb["sigma_deg"] > 0  # the turbulence is part of the stream
+    for r in (ref, fast):
+        for _ in range(pre):
+            r._noise()
+    n = 9000
+    want = np.array([ref._noise() for _ in range(n)])
+    got = loop._rig_noise(fast, n)
+    assert np.array_equal(got.view(np.int64), want.view(np.int64))
+    after_ref = np.array([ref._noise() for _ in range(5000)])
+    after_fast = np.array([fast._noise() for _ in range(5000)])
+    assert np.array_equal(after_ref.view(np.int64), after_fast.view(np.int64))

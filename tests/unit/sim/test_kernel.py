@@ -180,3 +180,62 @@ def test_one_compiled_signature_serves_every_call():
     kernel.closed_loop(40, (np.eye(3), z, z), (z, z, z, z), lo=-1, hi=1, ramp=np.ones(80)[::2], rate=0.1, wy=ro)
     kernel.lti_states(np.eye(3), ro, np.zeros(3))
     assert len(kernel._loop.signatures) == 1 and len(kernel._lti.signatures) == 1
+
+
+def test_outputs_formed_in_the_loop_match_the_reference():
+    """``meas`` / ``D_w`` / ``wy_scale`` / ``record`` / ``states=False``: the outputs the loop forms itself
+    (all rows of C, the w feedthrough, scaled w_y, controller-state records) against NumPy on the
+    recorded state sequence of the same loop, and the controller reading only the ``meas`` rows."""
+    rng = np.random.default_rng(21)
+    (Ap, Bp, Cm), (Ac, Bcu, Bcy, Cc), filt = _system(rng, nx=10, nc=4, m=2, q=3)
+    ny, nw, n = 6, 3, 2500
+    C = rng.standard_normal((ny, 10))
+    C[rng.random((ny, 10)) > 0.6] = 0.0
+    meas = np.array([4, 1, 5])
+    Bw, Dw = rng.standard_normal((10, nw)), rng.standard_normal((ny, nw))
+    w = rng.standard_normal((n, nw))
+    e = rng.standard_normal((n, ny))
+    sig = rng.uniform(0.1, 2.0, ny)
+    R = rng.standard_normal((2, 4))
+    ramp = np.clip((np.arange(n) - 200) / 300.0, 0.0, 1.0)
+    kw = dict(lo=-0.8, hi=0.8, ramp=ramp, filt=filt, w=w, x0=rng.standard_normal(10))
+    got = kernel.closed_loop(n, (Ap, Bp, C, Bw, Dw), (Ac, Bcu, Bcy, Cc), wy=e, wy_scale=sig, meas=meas,
+                             states=False, record=R, **kw)
+    assert got["x"] is None and got["xc"] is None
+    # reference: the measured rows folded into wy of a loop reading exactly those rows, states recorded
+    wy_m = (w @ Dw.T + e * sig)[:, meas]
+    ref = kernel.closed_loop(n, (Ap, Bp, C[meas], Bw), (Ac, Bcu, Bcy, Cc), wy=wy_m, **kw)
+    assert np.any(np.abs(ref["applied"]) == 0.8)  # the limits are active
+    for key in ("u", "cmd", "applied"):
+        assert _close(got[key], ref[key]), key
+    assert _close(got["y"], ref["x"][:n] @ C.T + w @ Dw.T + e * sig)
+    assert _close(got["rec"], ref["xc"][:n] @ R.T)
+    assert np.allclose(got["x_end"], ref["x"][n], rtol=RTOL, atol=0)
+    assert np.allclose(got["xc_end"], ref["xc"][n], rtol=RTOL, atol=0)
+    with pytest.raises(ValueError, match="meas"):
+        kernel.closed_loop(3, (np.eye(2), np.zeros((2, 1)), np.eye(2)), (np.zeros((0, 0)),) * 4, lo=-1, hi=1,
+                           meas=[2])
+
+
+def test_matrix_form_multiplies_exactly_as_stored():
+    """Every part of the kernel form (bands, diagonals, sparse rows) together reproduce M v."""
+    from numba import njit
+
+    @njit
+    def mv(M, v):
+        out = np.empty(M[0].size - 1)
+        kernel._mvt(M, v, out)
+        return out
+
+    rng = np.random.default_rng(4)
+    M = np.zeros((40, 45))
+    M[:30, 30:42] = rng.standard_normal((30, 12))          # a band of dense columns
+    i = np.arange(30)
+    M[i, i] = rng.standard_normal(30)                       # diagonals
+    M[i[:-6], i[:-6] + 6] = rng.standard_normal(24)
+    M[rng.integers(0, 40, 15), rng.integers(0, 45, 15)] = rng.standard_normal(15)  # scattered
+    F = kernel.matrix(M)
+    assert F[3].size >= 2 and F[8].size >= 2 and F[2].size > 0  # diagonals, bands and sparse rows used
+    for _ in range(3):
+        v = rng.standard_normal(45)
+        np.testing.assert_allclose(mv(F, v), M @ v, rtol=1e-13, atol=1e-13 * np.abs(M).sum())
