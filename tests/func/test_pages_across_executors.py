@@ -1,0 +1,59 @@
+"""Report pages are the same whichever executor built them (serial, a 2-process pool): demo and prbs (reduced).
+
+A page carries provenance that differs from any build to the next (each stage's wall time, start time
+and host, the page's build time); apart from those cells the page is compared byte for byte, and every
+embedded SVG figure, and every other artefact of the build, must be byte-identical.
+"""
+
+import re
+from pathlib import Path
+
+import pytest
+
+from gustcli.pipeline.cache import Cache
+from gustcli.pipeline.campaign import load_campaign
+from gustcli.pipeline.executors import make_executor
+from gustcli.pipeline.runner import run_campaign
+from tests.conftest import REPO
+
+# the provenance cells of one stage instance: wall time, start time, host (report.html, "Stage instances")
+_STAGE_CELLS = re.compile(r'<td class="num">[^<]*</td><td class="nowrap">[^<]*</td><td>[^<]*</td>')
+_TIMESTAMP = re.compile(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d[+-]\d\d:\d\d")
+_SVG = re.compile(r"<svg\b.*?</svg>", re.S)
+
+
+def _objects(cache_dir):
+    """sha256 -> bytes of every cache object but the report pages."""
+    return {p.stem: p.read_bytes() for p in Path(cache_dir, "objects").rglob("*.*") if p.suffix != ".html"}
+
+
+def _page(cache, res):
+    o = res.manifests["report"]["outputs"]["html"]
+    return cache.object_path(o["sha256"], o["ext"]).read_text(encoding="utf-8")
+
+
+@pytest.mark.parametrize("name", ["demo", "prbs"])
+def test_pages_identical_across_executors(name, tmp_path):
+    root = tmp_path / "proj" if name == "demo" else REPO
+    if name == "demo":  # the demo reads a data file the test writes (as tests/conftest.py's project)
+        (root / "pipelines").mkdir(parents=True)
+        (root / "data").mkdir()
+        (root / "pipelines" / "demo.toml").write_text((REPO / "pipelines" / "demo.toml").read_text())
+        (root / "data" / "sig.csv").write_text("t,x\n0,1\n0.1,2\n0.2,3\n")
+    camp = load_campaign(root, name, reduced=True)
+    pages, objects = [], []
+    for kind, executor in (("serial", None), ("process", make_executor("process", 2))):
+        cache = Cache(tmp_path / kind)
+        res = run_campaign(camp, cache, executor=executor)
+        assert len(res.ran) == len(res.instances), kind
+        pages.append(_page(cache, res))
+        objects.append(_objects(tmp_path / kind))
+    assert objects[0] == objects[1]
+    svgs = [_SVG.findall(p) for p in pages]
+    assert svgs[0] and svgs[0] == svgs[1]
+    masked = []
+    for p in pages:
+        p, n_cells = _STAGE_CELLS.subn("<td>(run)</td>", p)
+        assert n_cells == len(res.instances) - 1  # every instance upstream of the page
+        masked.append(_TIMESTAMP.sub("(time)", p))
+    assert masked[0] == masked[1]
