@@ -10,9 +10,12 @@ as ``tdt2025.simulate`` does.  1 kHz, ``--duration`` s (default 20 s = 20 000 sa
 
 Rows (samples/s = closed-loop samples simulated per second of wall time):
 
-* ``gustcli campaign loop``: ``run_feedback`` on the RigSimulator, i.e. the compiled kernel
-  ``gustcli.sim.kernel.closed_loop`` with the controller engaged from t = 0 (ramp = 1), one
-  closed-loop pass; the reference of the ratio and difference columns;
+* ``gustcli campaign loop``: ``run_feedback`` on the RigSimulator with the controller engaged
+  from t = 0 (ramp = 1), one closed-loop pass, everything the campaign does per pass: the rig's
+  gust and vane signals, its seeded noise stream (27 channels, sniffer turbulence included,
+  drawn as ``measure()`` draws it) and the compiled kernel ``gustcli.sim.kernel.closed_loop``,
+  which forms all 27 ``measure()`` outputs in the loop; the reference of the ratio and
+  difference columns;
 * gustcli ``run_gla_case`` as the ``sim_nasa`` stage runs it: open-loop reference pass plus
   the closed-loop pass (engaged at 6 s, 2 s ramp, commands clipped to +-10 deg); samples/s
   counts the N closed-loop samples (the open-loop pass is extra work);

@@ -12,20 +12,24 @@ sample for this reason).  A compiled loop removes the per-call cost; a C extensi
 same but needs a build step, numba is a pure wheel.
 
 Matrices are passed in kernel form (:func:`matrix`): the columns that are mostly nonzero are
-stored dense and multiplied column by column (vectorised by the compiler; the controllers, and
-the actuator/lag columns of the rig), the rest as compressed sparse rows (the tdt2025 rig's state
-matrix is 84 % zeros: modal blocks, lag states, actuators).  The summation order is fixed by the
-matrix, so a run is reproducible bit for bit.  No ``fastmath``: the summation order is fixed, so a run
-is bit-reproducible on a given machine (it is *not* bit-identical to BLAS ``gemv``, whose blocking
-sums in another order; the difference is round-off, see ``tests/unit/sim/test_kernel.py``).
+stored dense in row bands and multiplied eight columns at a time (the controllers; the actuator,
+lag and gust columns of the rig's modal rows), diagonals of the rest as diagonal segments (the
+tdt2025 rig couples each modal state to three others, 12 states apart), the remainder as
+compressed sparse rows (the rig's state matrix is 84 % zeros).  All three loops run over
+contiguous index ranges the compiler vectorises.  No ``fastmath``: the summation order is fixed
+by the matrix, so a run is bit-reproducible on a given machine (it is *not* bit-identical to BLAS
+``gemv``, whose blocking sums in another order; the difference is round-off, see
+``tests/unit/sim/test_kernel.py``).
 
 Per sample ``k`` (all exogenous terms precomputed by the caller, one row per sample):
 
-1. measured outputs ``y_m = C_m x + w_y[k]`` (strictly proper plant: ``y_m`` does not depend on
-   the command of sample ``k``);
+1. outputs ``y = C x + D_w w[k] + s * w_y[k]`` (``s`` a factor per output, e.g. noise sigmas;
+   strictly proper plant: ``y`` does not depend on the command of sample ``k``); the controller
+   reads the measured rows ``y_m = y[meas]``, the others are outputs only (formed here, so the
+   caller needs no state record to form them);
 2. controller output ``u = ramp[k] (C_c x_c + w_u[k])`` (engagement ramp);
 3. command filter (optional) ``cmd = C_f f + D_f u``, ``f+ = P_f f + G_f u`` (else ``cmd = u``);
-4. actuator limits: rate ``a = clip(cmd, a_prev - r, a_prev + r)`` (``r`` per sample, ``inf``: none),
+4. actuator limits: rate ``a = clip(cmd, a_prev - r, a_prev + r)`` (``r`` per sample; none by default),
    then position ``a = clip(a, lo, hi)``;
 5. controller update ``x_c+ = A_c x_c + B_cu v + B_cy y_m + w_c[k]`` with ``v = u`` (the
    controller's own output, ``feedback="output"``) or ``v = a`` (the applied command,
@@ -36,6 +40,7 @@ Public functions: :func:`csr`, :func:`matrix`, :func:`closed_loop` (the loop), :
 special case ``x+ = A x + w[k]``), :func:`compile_seconds` (one-time JIT/cache-load cost).
 """
 
+import hashlib
 import time
 
 import numpy as np
@@ -119,6 +124,12 @@ def _bands(S, J):
     return merged
 
 
+#: Kernel forms of recently converted matrices, keyed by shape and content (a campaign converts the
+#: same rig and controller matrices for every run); at most :data:`_CACHE_SIZE` entries.
+_FORMS = {}
+_CACHE_SIZE = 64
+
+
 def matrix(M):
     """Kernel form of a matrix ``M`` (r, c): a tuple of 13 arrays, three parts summed in a fixed order.
 
@@ -135,8 +146,20 @@ def matrix(M):
     over the entries ``j mod 4`` in ascending column order, added as ``(s0 + s1) + (s2 + s3)``,
     then the remainder), then the diagonals in ascending offset, then the bands' columns in
     order (left to right, eight at a time): a fixed order, so results are reproducible bit for bit.
+    The arrays are shared between calls with equal matrices (read-only to the kernel).
     """
     M = np.array(M, dtype=float, ndmin=2)
+    key = (M.shape, hashlib.blake2b(M.tobytes(), digest_size=16).digest())
+    form = _FORMS.get(key)
+    if form is None:
+        if len(_FORMS) >= _CACHE_SIZE:
+            _FORMS.pop(next(iter(_FORMS)))
+        form = _FORMS[key] = _matrix(M)
+    return form
+
+
+def _matrix(M):
+    """:func:`matrix` without the cache."""
     r, c = M.shape
     S = M.copy()
     nnz_col = np.count_nonzero(S, axis=0) if S.size else np.zeros(c, int)
@@ -390,6 +413,16 @@ def _rows(w, n, width, name, unused_if_none=False):
     return w
 
 
+def _y_out(y, n, ny):
+    """The array receiving the outputs: a new one, or ``y`` checked (written in place by the loop)."""
+    if y is None:
+        return np.empty((n, ny))
+    if not (isinstance(y, np.ndarray) and y.shape == (n, ny) and y.dtype == np.float64
+            and y.flags.c_contiguous and y.flags.writeable):
+        raise ValueError(f"y_out must be a writable C-contiguous float64 array of shape {(n, ny)}")
+    return y
+
+
 def _c(a):
     """C-contiguous, writable float64 (numba compiles one more signature per layout/read-only flag)."""
     a = np.ascontiguousarray(a, dtype=float)
@@ -398,7 +431,7 @@ def _c(a):
 
 def closed_loop(n, plant, controller, *, lo, hi, ramp=None, rate=None, a0=None, filt=None,
                 feedback="output", w=None, wx=None, wy=None, wc=None, wu=None, x0=None, xc0=None, f0=None,
-                meas=None, states=True, record=None, wy_scale=None):
+                meas=None, states=True, record=None, wy_scale=None, y_out=None):
     """Run ``n`` samples of the closed loop of the module docstring (steps 1-6).
 
     Parameters
@@ -438,6 +471,9 @@ def closed_loop(n, plant, controller, *, lo, hi, ramp=None, rate=None, a0=None, 
         Record the state sequences ``x`` and ``xc`` (else only their final values).
     wy_scale : array_like, shape (ny,), optional
         Factor per output of ``w_y`` (e.g. sensor noise sigmas with ``w_y`` unit noise; default 1).
+    y_out : ndarray, shape (n, ny), optional
+        C-contiguous float64 array receiving ``y`` (it may be ``wy`` itself: row ``k`` of ``w_y``
+        is read before row ``k`` of ``y`` is written, and never again).
     record : array_like, shape (r, nc), optional
         Controller-state combinations recorded every sample: ``rec[k] = record @ xc[k]``.
 
@@ -498,7 +534,7 @@ def closed_loop(n, plant, controller, *, lo, hi, ramp=None, rate=None, a0=None, 
         _rows(wu, n, m, "wu", True), wu is not None, matrix(np.block([[Pf, Gf], [Cf, Df]])), filt is not None,
         ramp, lo, hi, rate, has_rate, a0, feedback == "applied", x0, xc0, f0, states, matrix(R),
         np.empty((n + 1, nx) if states else (0, nx)), np.empty((n + 1, nc) if states else (0, nc)),
-        np.empty((n, ny)), np.empty((n, m)), np.empty((n, m)), np.empty((n, m)), np.empty((n, R.shape[0])))
+        _y_out(y_out, n, ny), np.empty((n, m)), np.empty((n, m)), np.empty((n, m)), np.empty((n, R.shape[0])))
     return {"x": X if states else None, "xc": XC if states else None, "x_end": x_end, "xc_end": xc_end,
             "y": Y, "u": U, "cmd": CMD, "applied": APP, "rec": None if record is None else REC, "f": f}
 

@@ -319,7 +319,7 @@ def _open_loop_rig(rig, n):
     z0 = np.zeros((0, 0))
     out = closed_loop(n, _rig_plant(rig), (z0, np.zeros((0, 3)), z0, np.zeros((3, 0))),
                       lo=rig._lo, hi=rig._hi, w=G, wy=E, wy_scale=rig._sigma, meas=np.zeros(0, dtype=int),
-                      x0=rig.z, states=False)
+                      x0=rig.z, states=False, y_out=E)
     rig.z = out["x_end"]
     rig.k += n
     rig._u_last = np.clip(np.zeros(3), rig._lo, rig._hi)
@@ -348,7 +348,7 @@ def _run_feedback_rig(rig, ctrl, n_steps, ramp, ext=None, record=None):
                       lo=rig._lo, hi=rig._hi, ramp=np.asarray(ramp, dtype=float)[:n], filt=ctrl.filt,
                       feedback="output", w=G, wy=E, wy_scale=rig._sigma, wc=_gemv_rows(ctrl.B_s, ext) if ns else None,
                       wu=_gemv_rows(ctrl.D_s, ext) if ns else None, x0=rig.z, meas=midx, states=False,
-                      record=record)
+                      record=record, y_out=E)  # the outputs overwrite the noise rows (read first)
     rig.z = out["x_end"]
     rig.k += n
     if n:
