@@ -270,29 +270,32 @@ def _rig_inputs(rig, n):
     (zeros when the rig is noise-free) drawn from the rig's own stream, which is advanced by ``n``
     samples (scaled by ``rig._sigma`` in the kernel).
 
-    All sines are of one phase ``pm = w (t_k - t_model) + theta_0`` shifted by constants, formed by
-    angle addition from ``sin pm`` and ``cos pm`` (``RigSimulator`` calls ``sin`` on each shifted
-    argument: the same values to round-off, about 1e-15 of the amplitude).
+    All columns are sinusoids of one phase ``pm = w (t_k - t_model) + theta_0`` shifted by
+    constants, so ``G = [sin pm, cos pm] K`` with a (2, 9) matrix ``K`` of angle-addition
+    coefficients (``RigSimulator`` calls ``sin`` on each shifted argument: the same values to
+    round-off, about 1e-15 of the amplitude).
     """
     p = len(rig.output_names)
     E = _rig_noise(rig, n) if rig.noise else np.zeros((n, p))
-    G = np.zeros((n, 9))
-    if rig.freq_hz:
-        w = 2.0 * math.pi * rig.freq_hz
-        a = rig.amp_deg
-        pm = w * ((rig.k + np.arange(n)) * rig.dt - rig.t_model) + rig.phase_rad
-        s, c = np.sin(pm), np.cos(pm)
-
-        def shifted(d):  # a sin(pm + d), a w cos(pm + d)
-            cd, sd = math.cos(d), math.sin(d)
-            return a * (s * cd + c * sd), (a * w) * (c * cd - s * sd)
-
-        for col, d in ((0, 0.5 * w * rig.dt), (4, 0.0)):  # mid-sample (state update), sample (outputs)
-            sm, cm = (a * s, (a * w) * c) if d == 0.0 else shifted(d)
-            G[:, col], G[:, col + 1], G[:, col + 2] = sm, cm, (-w * w) * sm
-            G[:, col + 3] = shifted(d + w * (rig.t_model - rig.t_snf))[0]
-        G[:, 8] = shifted(w * rig.t_model)[0]  # vane angle at the vanes, sin(w t_k + theta_0)
-    return G, E
+    if not rig.freq_hz:
+        return np.zeros((n, 9)), E
+    w = 2.0 * math.pi * rig.freq_hz
+    a = rig.amp_deg
+    pm = w * ((rig.k + np.arange(n)) * rig.dt - rig.t_model) + rig.phase_rad
+    SC = np.empty((n, 2))
+    np.sin(pm, out=SC[:, 0])
+    np.cos(pm, out=SC[:, 1])
+    K = np.zeros((2, 9))
+    for col, d in ((0, 0.5 * w * rig.dt), (4, 0.0)):  # mid-sample (state update), sample (outputs)
+        cd, sd = (1.0, 0.0) if d == 0.0 else (math.cos(d), math.sin(d))
+        K[:, col] = a * cd, a * sd                                  # a sin(pm + d)
+        K[:, col + 1] = -a * w * sd, a * w * cd                     # a w cos(pm + d)
+        K[:, col + 2] = -w * w * K[:, col]                           # -w^2 a sin(pm + d)
+        ds = d + w * (rig.t_model - rig.t_snf)                       # a sin at the sniffer
+        K[:, col + 3] = a * math.cos(ds), a * math.sin(ds)
+    dv = w * rig.t_model                                             # vane angle sin(w t_k + theta_0)
+    K[:, 8] = a * math.cos(dv), a * math.sin(dv)
+    return SC @ K, E
 
 
 def _rig_plant(rig):

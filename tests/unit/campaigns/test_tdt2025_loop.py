@@ -130,3 +130,16 @@ def test_noise_blocks_are_the_rig_stream_bit_for_bit(pre):
     after_ref = np.array([ref._noise() for _ in range(5000)])
     after_fast = np.array([fast._noise() for _ in range(5000)])
     assert np.array_equal(after_ref.view(np.int64), after_fast.view(np.int64))
+
+
+def test_gust_columns_match_the_rig_gust():
+    """G = [sin pm, cos pm] K against RigSimulator._gust at mid-sample / sample and the vane angle (np.sin each)."""
+    r = rig_mod.RigSimulator(freq_hz=2.5, seed=1, phase_rad=2.2)
+    r.k = 123
+    n = 7000
+    G, _ = loop._rig_inputs(r, n)
+    t = (123 + np.arange(n)) * r.dt
+    vane = r.amp_deg * np.sin(2.0 * np.pi * r.freq_hz * t + r.phase_rad)
+    assert _close(G[:, :4], r._gust(t + 0.5 * r.dt), rtol=1e-12)
+    assert _close(G[:, 4:8], r._gust(t), rtol=1e-12)
+    assert _close(G[:, 8], vane, rtol=1e-12)
