@@ -12,7 +12,7 @@ sample for this reason).  A compiled loop removes the per-call cost; a C extensi
 same but needs a build step, numba is a pure wheel.
 
 Matrices are passed in kernel form (:func:`matrix`): the columns that are mostly nonzero are
-stored dense in row bands and multiplied eight columns at a time (the controllers; the actuator,
+stored dense in row bands and multiplied four columns at a time (the controllers; the actuator,
 lag and gust columns of the rig's modal rows), diagonals of the rest as diagonal segments (the
 tdt2025 rig couples each modal state to three others, 12 states apart), the remainder as
 compressed sparse rows (the rig's state matrix is 84 % zeros).  All three loops run over
@@ -145,7 +145,7 @@ def matrix(M):
     A product ``M v`` sums, per output entry, the sparse products of its row (four partial sums
     over the entries ``j mod 4`` in ascending column order, added as ``(s0 + s1) + (s2 + s3)``,
     then the remainder), then the diagonals in ascending offset, then the bands' columns in
-    order (left to right, eight at a time): a fixed order, so results are reproducible bit for bit.
+    order (left to right, four at a time): a fixed order, so results are reproducible bit for bit.
     The arrays are shared between calls with equal matrices (read-only to the kernel).
     """
     M = np.array(M, dtype=float, ndmin=2)
@@ -245,15 +245,7 @@ def _mv(P, I, X, DO, DS, DL, DP, DV, BC, BS, BL, BV, J, v, out):  # noqa: E741
         r0, L, j, e = BS[b], BL[b], BC[b], BC[b + 1]
         if r0 < 0 or L < 0 or j < 0:
             continue
-        while j + 8 <= e:  # eight columns per pass: out = ((out + c0 v0) + c1 v1) + ... + c7 v7
-            v0, v1, v2, v3 = v[J[j]], v[J[j + 1]], v[J[j + 2]], v[J[j + 3]]
-            v4, v5, v6, v7 = v[J[j + 4]], v[J[j + 5]], v[J[j + 6]], v[J[j + 7]]
-            for t in range(L):
-                out[r0 + t] = (out[r0 + t] + BV[j, t] * v0 + BV[j + 1, t] * v1 + BV[j + 2, t] * v2
-                               + BV[j + 3, t] * v3 + BV[j + 4, t] * v4 + BV[j + 5, t] * v5
-                               + BV[j + 6, t] * v6 + BV[j + 7, t] * v7)
-            j += 8
-        if j + 4 <= e:  # then four, two, one
+        while j + 4 <= e:  # four columns per pass: out = (((out + c0 v0) + c1 v1) + c2 v2) + c3 v3
             v0, v1, v2, v3 = v[J[j]], v[J[j + 1]], v[J[j + 2]], v[J[j + 3]]
             for t in range(L):
                 out[r0 + t] = (out[r0 + t] + BV[j, t] * v0 + BV[j + 1, t] * v1 + BV[j + 2, t] * v2
