@@ -15,8 +15,14 @@ to its name; anything else is a miss (reported as a warning) and the instance is
 recomputed.  Index records are checked the same way (:func:`check_record`); a bad
 one is a warning and counts as "never run".
 
-Nothing is written when nothing has to run, so a read-only cache serves an
-up-to-date build.  Temporary files are swept only when the flock their writer
+Hashing every object on every no-op would cost a second per 500 MB, so an object that hashed to its name
+is memoised with its ``stat`` signature (size, mtime, ctime, inode, device) in ``index/verified.json``
+and is not hashed again while the signature is unchanged -- the rule of git's index and DVC's state
+database.  Any write to the file changes its ctime, which no tool can set back; an object modified less
+than :data:`RACY_S` before it was hashed is not memoised (git's "racy" rule for coarse timestamps).
+
+Nothing is written when nothing has to run (except that memo, when it learnt something), so a read-only
+cache serves an up-to-date build; the memo is then simply not saved.  Temporary files are swept only when the flock their writer
 holds on them is free (see :func:`_locked_atomic_write`).
 """
 
@@ -28,6 +34,7 @@ import json
 import os
 import re
 import socket
+import stat
 import sys
 import tempfile
 import time
@@ -41,6 +48,14 @@ __all__ = ["CACHE_FORMAT", "OBJECT_EXTS", "canonical_json", "compute_key", "Cach
            "default_cache_dir", "valid_object_name", "check_manifest", "check_record", "manifest_seal"]
 
 CACHE_FORMAT = 1
+#: An object changed less than this many seconds before it was hashed is not memoised as verified.
+RACY_S = 2.0
+_VERIFIED = ("index", "verified.json")
+
+
+def _stat_signature(st):
+    """What must stay equal for a file to keep its verified content: size, mtime, ctime, inode, device."""
+    return [st.st_size, st.st_mtime_ns, st.st_ctime_ns, st.st_ino, st.st_dev]
 
 
 def canonical_json(obj):
@@ -245,6 +260,8 @@ class Cache:
         self.root = Path(root)
         self.warnings = []
         self.notify = notify
+        self._verified = None  # object name -> stat signature of the copy that hashed to its name
+        self._verified_new = False
 
     def _warn(self, text):
         self.warnings.append(escape_control(text))
@@ -266,16 +283,68 @@ class Cache:
         return p
 
     def object_ok(self, sha, ext, size=None):
-        """True if object ``sha.ext`` exists, has ``size`` bytes (when given) and hashes to ``sha``."""
+        """True if object ``sha.ext`` exists, has ``size`` bytes (when given) and hashes to ``sha``.
+
+        The hash is skipped when the file's ``stat`` signature equals the one memoised when it last hashed
+        to its name (see the module notes).
+        """
         if not valid_object_name(sha, ext):
             return False
         p = self.object_path(sha, ext)
         try:
-            if not p.is_file() or (size is not None and p.stat().st_size != size):
+            st = p.stat()
+            if not stat.S_ISREG(st.st_mode) or (size is not None and st.st_size != size):
                 return False
-            return sha256_file(p) == sha
+            name, sig = p.name, _stat_signature(st)
+            memo = self._verified_memo()
+            if memo.get(name) == sig:
+                return True
+            if sha256_file(p) != sha:
+                return False
         except OSError:
             return False
+        if time.time_ns() - max(st.st_mtime_ns, st.st_ctime_ns) > RACY_S * 1e9:
+            memo[name] = sig
+            self._verified_new = True
+        return True
+
+    def _verified_path(self):
+        return self.root.joinpath(*_VERIFIED)
+
+    def _read_verified(self):
+        try:
+            doc = json.loads(self._verified_path().read_text("utf-8"))
+        except (OSError, ValueError):
+            return {}
+        if not (isinstance(doc, dict) and doc.get("format") == CACHE_FORMAT and isinstance(doc.get("objects"), dict)):
+            return {}
+        return {k: v for k, v in doc["objects"].items()
+                if isinstance(k, str) and isinstance(v, list) and len(v) == 5 and all(type(x) is int for x in v)}
+
+    def _verified_memo(self):
+        if self._verified is None:
+            self._verified = self._read_verified()
+        return self._verified
+
+    def save_verified(self):
+        """Write what this process learnt to the verification memo (merged with the file; entries whose object is
+        gone are dropped).  Silent when there is nothing new or the cache cannot be written."""
+        if not self._verified_new:
+            return
+        memo = {**self._read_verified(), **self._verified}
+        keep = {}
+        for name, sig in memo.items():
+            try:
+                if _stat_signature((self.root / "objects" / name[:2] / name).stat()) == sig:
+                    keep[name] = sig
+            except OSError:
+                pass
+        try:
+            _locked_atomic_write(self._verified_path(),
+                                 json.dumps({"format": CACHE_FORMAT, "objects": keep}, sort_keys=True).encode())
+        except GustError:
+            return
+        self._verified, self._verified_new = keep, False
 
     # manifests ---------------------------------------------------------------------
     def manifest_path(self, key):

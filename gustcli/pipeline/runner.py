@@ -149,6 +149,7 @@ def campaign_status(campaign, cache, until=None):
             if rec is not None and rec.get("key") == key:
                 reasons = ["cache entry missing or corrupt"]
             out.append({"instance": inst.id, "stage": inst.stage, "state": "stale", "key": key, "reasons": reasons})
+    cache.save_verified()
     return out
 
 
@@ -258,6 +259,7 @@ def run_campaign(campaign, cache, *, until=None, force=False, executor=None, pro
         raise
     finally:
         executor.close()
+        cache.save_verified()
         result.warnings = list(cache.warnings)
     result.wall_s = time.perf_counter() - t0
     if len(result.manifests) != total:  # never a silently missing instance
