@@ -20,7 +20,6 @@ from typing import Any
 import jinja2
 from markupsafe import Markup
 
-from .figures import sanitize_svg
 from .model import (
     VERDICT_DIFFERS,
     VERDICT_MATCHES,
@@ -305,6 +304,9 @@ def _table_view(t: ReportTable) -> dict:
 
 
 def _figure_view(fig, index: int) -> dict:
+    # imported here: .figures loads numpy, which the index page of a no-op build does not need
+    from .figures import sanitize_svg
+
     svg = sanitize_svg(fig.svg, id_prefix=f"f{index}-", title=fig.alt or fig.caption,
                        responsive=True)
     return {
