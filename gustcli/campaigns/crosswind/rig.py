@@ -37,6 +37,7 @@ range is what the bound stage turns into ``l_o(ω)`` (eq. 25); the paper states
 family stays inside that published property.
 """
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -368,6 +369,18 @@ def flow_dynamics(Re, p=RigParams()):
     return out
 
 
+@functools.lru_cache(maxsize=64)
+def _flow_filters(Re, p):
+    """:func:`flow_dynamics` as read-only arrays, computed once per (Re, p) and process (every run of an
+    acquisition stage shares its Re_L)."""
+    out = []
+    for num, den in flow_dynamics(Re, p):
+        num.flags.writeable = False
+        den.flags.writeable = False
+        out.append((num, den))
+    return tuple(out)
+
+
 def _jacobian(Re, beta, u0, p, h=1e-5):
     J = np.empty((3, 3))
     for j in range(3):
@@ -474,7 +487,7 @@ class FlowRig:
         bN = (1.0 + p.rear_frac_N) * bf - p.rear_frac_N * br
         self.beta_ch = np.stack([bD, bS, bN], axis=1)  # (N, 3) per output channel
         self.qfac = 1.0 + np.asarray(pt, dtype=float)
-        self.filters = flow_dynamics(Re, p)
+        self.filters = _flow_filters(float(Re), p)
         self.u_init = np.asarray(u_init, dtype=float)
         self.reset()
 
@@ -543,6 +556,23 @@ class FlowRig:
         return c * self.qfac[:, None]
 
 
+@functools.lru_cache(maxsize=8)
+def _actuator_bank(act_bw, delay, dt):
+    """The rig's actuator bank (stateless), built once per process: its three brentq-placed models cost
+    more than a whole 60 s PRBS run of the flow."""
+    return actuator_bank(tuple(act_bw), delay=delay, dt=dt)
+
+
+@functools.lru_cache(maxsize=8)
+def _actuator_ss(act_bw, delay, dt):
+    """``_actuator_bank(...).ss()``, the bank with its delay as one state space (built once per process)."""
+    return _actuator_bank(act_bw, delay, dt).ss()
+
+
+def _bank_args(p):
+    return tuple(p.act_bw), int(p.delay), float(p.dt)
+
+
 def prbs_run(op, *, duration=20.0, amplitude=0.15, clock=2, seed=0, p=RigParams()):
     """PRBS identification experiment at one operating point (sec. 4.1-4.2).
 
@@ -580,8 +610,7 @@ def prbs_run(op, *, duration=20.0, amplitude=0.15, clock=2, seed=0, p=RigParams(
     u_des = np.stack([prbs(n, clock=clock, nbits=12, seed=int(s), amplitude=amplitude, offset=u0)
                       for s in seeds], axis=1)
     u_des[0] = u0  # start from steady state
-    bank = actuator_bank(p.act_bw, delay=p.delay, dt=p.dt)
-    u_jet = bank.simulate(u_des)
+    u_jet = _actuator_bank(*_bank_args(p)).simulate(u_des)
     rig = FlowRig(op.Re, np.full(n, op.beta), np.zeros(n), np.full(3, u0), p)
     c = rig.run(u_jet)
     rng = np.random.default_rng(s_noise)
@@ -651,13 +680,12 @@ class CrosswindPlant:
     """
 
     def __init__(self, Re, beta, pt, u_init, Cy, p=RigParams(), seed=None):
-        from gustcli.plants.actuators import actuator_bank as _bank
         from gustcli.sim.closed_loop import DiscreteSS
 
         self.p = p
         u_init = np.asarray(u_init, dtype=float)
         self.flow = FlowRig(Re, beta, pt, u_init, p)
-        bank = _bank(p.act_bw, delay=p.delay, dt=p.dt).ss()
+        bank = _actuator_ss(*_bank_args(p))
         # steady actuator state for constant input u_init: x = (I - A)^-1 B u
         A, B = np.asarray(bank.A), np.asarray(bank.B)
         x0 = np.linalg.solve(np.eye(A.shape[0]) - A, B @ u_init)
@@ -843,19 +871,17 @@ def overall_plant(A, B, C, D, Cy, p=RigParams(), delay=None):
     G : control.StateSpace
         Discrete, 3 inputs (desired blowing velocities), 2 outputs (y_1, y_2).
     """
-    from gustcli.plants.actuators import actuator_bank as _bank, with_input_delay
+    from gustcli.plants.actuators import with_input_delay
 
     flow = control.ss(A, B, np.asarray(Cy) @ np.asarray(C), np.asarray(Cy) @ np.asarray(D), p.dt)
     if delay is not None and np.any(np.asarray(delay)):
         flow = with_input_delay(flow, delay)
-    act = _bank(p.act_bw, delay=p.delay, dt=p.dt).ss()
-    return control.series(act, flow)
+    return control.series(_actuator_ss(*_bank_args(p)), flow)
 
 
 def actuator_freqresp(freq_hz, p=RigParams()):
     """Frequency response of the actuator bank incl. delay, shape (F, 3, 3) (diagonal)."""
-    from gustcli.plants.actuators import actuator_bank as _bank
     from gustcli.ident.freqresp import freqresp_ss
 
-    s = _bank(p.act_bw, delay=p.delay, dt=p.dt).ss()
+    s = _actuator_ss(*_bank_args(p))
     return freqresp_ss(s.A, s.B, s.C, s.D, p.dt, freq_hz)

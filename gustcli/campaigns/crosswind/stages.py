@@ -69,16 +69,22 @@ def identify(params, inputs, ctx):
     us = [c for c in df.columns if c.startswith("u_")]
     ys = [c for c in df.columns if c.startswith("y_")]
     runs = list(dict.fromkeys(df["run"]))
+    # rows of each run found once (a boolean mask per run rescanned all N rows, 0.2 s a run at 181 x 60 000);
+    # the arrays are copied out in the layout the per-run frame gave (Fortran order), so the models are unchanged
+    rows = df.groupby("run", sort=False).indices
+    t_all, u_all, y_all = df["t"].to_numpy(), df[us].to_numpy(), df[ys].to_numpy()
+    op_all = df[["op_Re", "op_beta", "op_cmu", "op_repeat"]].to_numpy(dtype=float)
     out = {k: [] for k in ("A", "B", "C", "D", "delay", "u_mean", "y_mean", "fit", "op")}
     for k, lab in enumerate(runs):
-        g = df[df["run"] == lab]
-        m = identify_run(g["t"].to_numpy(), g[us].to_numpy(), g[ys].to_numpy(), order=int(params.get("order", 4)),
+        i = rows[lab]
+        m = identify_run(t_all[i], np.asfortranarray(u_all[i]), np.asfortranarray(y_all[i]),
+                         order=int(params.get("order", 4)),
                          holdout=float(params.get("holdout", 0.3)), delays=params.get("delays", [0, 0, 0]),
                          pem=bool(params.get("pem", True)), pem_max_iter=int(params.get("pem_max_iter", 20)))
         for key in ("A", "B", "C", "D", "u_mean", "y_mean", "fit"):
             out[key].append(np.asarray(getattr(m, key), dtype=float))
         out["delay"].append(np.asarray(m.delay, dtype=np.int64))
-        out["op"].append(g[["op_Re", "op_beta", "op_cmu", "op_repeat"]].iloc[0].to_numpy(dtype=float))
+        out["op"].append(op_all[i[0]].copy())
         ctx.progress((k + 1) / len(runs))
     arrays = {k: np.stack(v) for k, v in out.items()}
     arrays["dt"] = np.array(float(df["t"].iloc[1] - df["t"].iloc[0]))
