@@ -1,14 +1,25 @@
-"""Wall time of a cold vs a no-op ``gustcli report`` (foundation issue), per campaign.
+"""Wall and CPU time of a cold vs a no-op ``gustcli report``, per campaign (issues 1 and 16).
 
 Usage::
 
-    python benchmarks/bench_pipeline.py [--campaign demo] [--reduced] [--repeat 5]
+    python benchmarks/bench_pipeline.py [--campaign demo ...] [--reduced] [--repeat 5] [-j 1]
+                                        [--cache-dir DIR] [--keep-bytecode-setting]
 
-Both are measured as a user sees them: a fresh ``gustcli`` process, interpreter
-start-up included.  The no-op must stay under 1 s.
+Both are measured as a user sees them: a fresh ``gustcli`` process, interpreter start-up included,
+beside ``python -c pass`` and ``python -c "import numpy"`` timed in the same run (the peers: a no-op
+that imports numpy cannot beat the second).  CPU time (user + system of the child) is printed beside
+the wall time because the development machine is shared.  The no-op target is 0.3 s per campaign.
+
+The first no-op after a cold build hashes the new objects once and memoises them
+(``index/verified.json``); it is printed separately, the later ones are the median of ``--repeat``.
+``PYTHONDONTWRITEBYTECODE`` is removed from the children's environment (a user's install caches
+bytecode; with it set every run recompiles gustcli, about 0.1 s) unless ``--keep-bytecode-setting``.
+With ``--cache-dir`` an existing (warm) cache is used and the cold build is skipped if nothing is stale.
 """
 
 import argparse
+import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -19,13 +30,20 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 
 
-def _time(cmd, cwd):
+def _time(cmd, cwd, env):
+    """(wall, cpu) of one child process [s]."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    r = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True)
+    r = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, env=env)
     dt = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if r.returncode != 0:
         sys.exit(f"command failed ({r.returncode}): {' '.join(cmd)}\n{r.stderr}")
-    return dt
+    return dt, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+def _median(runs):
+    return statistics.median(r[0] for r in runs), statistics.median(r[1] for r in runs)
 
 
 def main():
@@ -34,23 +52,42 @@ def main():
     ap.add_argument("--reduced", action="store_true", help="use the campaigns' [reduced] configuration")
     ap.add_argument("--repeat", type=int, default=5, help="no-op repetitions (median reported)")
     ap.add_argument("-j", "--jobs", type=int, default=1)
+    ap.add_argument("--cache-dir", help="use this (warm) cache instead of an empty one")
+    ap.add_argument("--keep-bytecode-setting", action="store_true",
+                    help="leave PYTHONDONTWRITEBYTECODE in the children's environment")
     args = ap.parse_args()
+    env = dict(os.environ)
+    if not args.keep_bytecode_setting:
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
     rows = []
-    for name in args.campaign or ["demo"]:
-        with tempfile.TemporaryDirectory() as tmp:
-            cmd = [sys.executable, "-m", "gustcli.cli", "--quiet", "--project", str(REPO), "--cache-dir",
-                   f"{tmp}/cache", "report", "--campaign", name, "--out", f"{tmp}/reports", "-j", str(args.jobs)]
-            if args.reduced:
-                cmd.append("--reduced")
-            cold = _time(cmd, tmp)
-            noop = statistics.median(_time(cmd, tmp) for _ in range(args.repeat))
-            start = statistics.median(_time([sys.executable, "-c", "pass"], tmp) for _ in range(args.repeat))
-        rows.append((name + (" (reduced)" if args.reduced else ""), cold, noop, start))
-    print(f"{'campaign':<22} {'cold [s]':>9} {'no-op [s]':>10} {'python -c pass [s]':>19} {'cold/no-op':>11}")
-    for name, cold, noop, start in rows:
-        print(f"{name:<22} {cold:>9.2f} {noop:>10.3f} {start:>19.3f} {cold / noop:>10.1f}x")
-    worst = max(r[2] for r in rows)
-    print(f"no-op under 1 s: {'yes' if worst < 1.0 else 'NO'} (worst {worst:.3f} s)")
+    with tempfile.TemporaryDirectory() as scratch:
+        start = _median([_time([sys.executable, "-c", "pass"], scratch, env) for _ in range(args.repeat)])
+        np_imp = _median([_time([sys.executable, "-c", "import numpy"], scratch, env) for _ in range(args.repeat)])
+        for name in args.campaign or ["demo"]:
+            with tempfile.TemporaryDirectory() as tmp:
+                cache = args.cache_dir or f"{tmp}/cache"
+                cmd = [sys.executable, "-m", "gustcli.cli", "--quiet", "--project", str(REPO), "--cache-dir",
+                       cache, "report", "--campaign", name, "--out", f"{tmp}/reports", "-j", str(args.jobs)]
+                if args.reduced:
+                    cmd.append("--reduced")
+                cold = _time(cmd, tmp, env)
+                first = _time(cmd, tmp, env)
+                noop = _median([_time(cmd, tmp, env) for _ in range(args.repeat)])
+            rows.append((name + (" (reduced)" if args.reduced else ""), cold, first, noop))
+    print(f"load average {os.getloadavg()[0]:.2f} (1 min) on {os.cpu_count()} cores; "
+          f"PYTHONDONTWRITEBYTECODE {'kept' if args.keep_bytecode_setting else 'removed'} for the children")
+    print(f"python -c pass: {start[0]:.3f} s wall, {start[1]:.3f} s CPU; "
+          f"python -c 'import numpy': {np_imp[0]:.3f} s wall, {np_imp[1]:.3f} s CPU")
+    hdr = ("campaign", "cold wall [s]", "first no-op wall/CPU [s]", "no-op wall [s]", "no-op CPU [s]",
+           "no-op / python start (CPU)")
+    print(" | ".join(hdr))
+    for name, cold, first, noop in rows:
+        print(f"{name} | {cold[0]:.2f} | {first[0]:.3f} / {first[1]:.3f} | {noop[0]:.3f} | {noop[1]:.3f} | "
+              f"{noop[1] / max(start[1], 1e-9):.1f}x")
+    worst = max(r[3][0] for r in rows)
+    worst_cpu = max(r[3][1] for r in rows)
+    print(f"no-op <= 0.3 s per campaign: wall {'yes' if worst <= 0.3 else 'NO'} (worst {worst:.3f} s), "
+          f"CPU {'yes' if worst_cpu <= 0.3 else 'NO'} (worst {worst_cpu:.3f} s)")
 
 
 if __name__ == "__main__":

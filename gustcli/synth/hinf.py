@@ -378,8 +378,11 @@ def _freqresp(sys, freq_hz):
     ``(zI - A)^-1 B`` through the complex Schur form ``A = Q T Q^H`` (``scipy.linalg.schur``, backward stable
     for any ``A``, the defective delay chains included): ``(zI - T) X = Q^H B`` is upper triangular and is solved
     by back substitution vectorised over the frequencies, O(F n^2 m) instead of the O(F n^3) of an LU
-    factorisation per frequency (5x faster for the 82-state crosswind closed loop on 2000 frequencies).  It
-    agrees with the per-frequency LU solve to round-off (tests/unit/synth/test_hinf_freqresp.py).
+    factorisation per frequency (5x faster for the 82-state crosswind closed loop on 2000 frequencies).  Both
+    routes are backward stable; their forward errors follow the conditioning of ``zI - A``: on the crosswind
+    loops the two differ by ~1e-10 relative (median) and up to ~1e-6 on entries of |T| near 1e-10, where
+    both differ from python-control's own evaluation by as much; the crosswind metrics moved by <= 5e-10
+    relative (the S bandwidths), all else byte-identical.  Tested in tests/unit/synth/test_hinf_freqresp.py.
     """
     from scipy.linalg import schur
 
