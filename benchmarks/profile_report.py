@@ -2,7 +2,7 @@
 
 Usage::
 
-    python benchmarks/profile_report.py [-j 2] [--reduced] [--pyinstrument OUT.txt]
+    python benchmarks/profile_report.py [-j 2] [--reduced] [--pyinstrument OUT.txt] [--work DIR]
 
 1. A cold ``gustcli report --all -j J`` in a fresh process on an empty cache (wall time as a user
    sees it), then the no-op rebuild (same command again).
@@ -11,11 +11,17 @@ Usage::
 3. With ``--pyinstrument OUT``: the same cold build in this process with the serial executor
    under pyinstrument (``pip install pyinstrument``), the text profile written to OUT (and
    ``OUT.html``) -- the call tree inside the hot stages.
+
+The machine is shared: the load average before and after and the CPU time (user + system) of the
+``gustcli`` process tree are printed beside the wall time.  ``--work DIR`` keeps the cache and reports
+there (an empty DIR is required) for later no-op measurements (``bench_pipeline.py --cache-dir``).
 """
 
 import argparse
 import collections
 import json
+import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -32,11 +38,14 @@ def _report_cmd(tmp, jobs, reduced):
 
 
 def _timed(cmd, cwd):
+    """(wall, CPU of the child process tree) [s]."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     r = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True)
     if r.returncode:
         sys.exit(f"failed ({r.returncode}): {' '.join(cmd)}\n{r.stderr[-3000:]}")
-    return time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.perf_counter() - t0, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
 def stage_times(cache_dir):
@@ -56,15 +65,26 @@ def main(argv=None):
     ap.add_argument("--reduced", action="store_true")
     ap.add_argument("--pyinstrument", metavar="OUT", help="also profile a serial cold build in-process")
     ap.add_argument("--top", type=int, default=15)
+    ap.add_argument("--work", metavar="DIR", help="keep the cache and reports in DIR (must be empty or absent)")
     args = ap.parse_args(argv)
-    with tempfile.TemporaryDirectory() as tmp:
+    load0 = os.getloadavg()
+    with tempfile.TemporaryDirectory() as scratch:
+        tmp = scratch
+        if args.work:
+            tmp = str(Path(args.work).resolve())
+            Path(tmp).mkdir(parents=True, exist_ok=True)
+            if any(Path(tmp).iterdir()):
+                sys.exit(f"{tmp}: not empty")
         cmd = _report_cmd(tmp, args.jobs, args.reduced)
-        cold = _timed(cmd, tmp)
-        noop = _timed(cmd, tmp)
+        cold, cold_cpu = _timed(cmd, tmp)
+        noop, noop_cpu = _timed(cmd, tmp)
         rows = stage_times(f"{tmp}/cache")
+    load1 = os.getloadavg()
     total = sum(r[0] for r in rows)
-    print(f"cold `gustcli report --all -j {args.jobs}`{' --reduced' if args.reduced else ''}: {cold:.1f} s wall; "
-          f"no-op rebuild {noop:.2f} s; summed stage time {total:.1f} s")
+    print(f"cold `gustcli report --all -j {args.jobs}`{' --reduced' if args.reduced else ''}: {cold:.1f} s wall, "
+          f"{cold_cpu:.1f} s CPU; no-op rebuild {noop:.2f} s wall, {noop_cpu:.2f} s CPU; summed stage time "
+          f"{total:.1f} s; load average (1/5/15 min) {'/'.join(f'{x:.1f}' for x in load0)} before, "
+          f"{'/'.join(f'{x:.1f}' for x in load1)} after, {os.cpu_count()} cores")
     print(f"{'stage (uses)':<48} | {'instances':>9} | {'summed wall [s]':>15} | {'share':>6}")
     for wall, n, (stage, uses) in rows[:args.top]:
         print(f"{stage + ' (' + uses + ')':<48} | {n:>9} | {wall:>15.2f} | {wall / total:6.1%}")
