@@ -329,8 +329,9 @@ class Cache:
     def save_verified(self):
         """Write what this process learnt to the verification memo (merged with the file; entries whose object is
         gone are dropped).  Silent when there is nothing new or the cache cannot be written."""
-        if not self._verified_new:
-            return
+        d = self.root / _VERIFIED[0]
+        if not self._verified_new or not os.access(d if d.is_dir() else self.root, os.W_OK):
+            return  # nothing learnt, or a read-only cache (EROFS or no permission): no attempt to write
         memo = {**self._read_verified(), **self._verified}
         keep = {}
         for name, sig in memo.items():

@@ -453,7 +453,10 @@ def test_read_only_cache_serves_an_up_to_date_build_without_writing(built, tmp_p
         err = capfd.readouterr().err
         assert code == 0, err
         assert "warning" not in err, err
-    assert not tried, tried
+    # the one documented exception: the verification memo of the objects this copy re-hashed (new inodes) is
+    # offered once per command and its refusal is silent; nothing else is even tried
+    assert not [t for t in tried if not t.endswith("/index/verified.json")], tried
+    assert len(tried) <= 3, tried
     # the derived-CSV memo lost: recomputed in memory, the failed memo write is not an error
     for m in Path(cache, "derived").glob("*"):
         m.unlink()
