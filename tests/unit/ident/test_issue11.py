@@ -58,10 +58,12 @@ def test_feedthrough_auto_fits_d_only_where_the_data_need_it():
     assert rel.max() < 0.05
 
 
-def test_feedthrough_auto_keeps_strictly_proper_data_strictly_proper():
+@pytest.mark.parametrize("seed", range(6))
+def test_feedthrough_auto_keeps_strictly_proper_data_strictly_proper(seed):
+    # several records: an AIC include/exclude-D refinement at fixed delays put a spurious D here in 5 of 6
     A, B, C = _mode2x2()
-    u = _prbs(6000, 2, 3)
-    y = _sim(A, B, C, np.zeros((2, 2)), u, [5, 2], 0.02, 4)
+    u = _prbs(6000, 2, 3 + 10 * seed)
+    y = _sim(A, B, C, np.zeros((2, 2)), u, [5, 2], 0.02, 4 + 10 * seed)
     mdl = identify_run(np.arange(6000) * DT, u, y, order=2, feedthrough="auto")
     assert_array_equal(mdl.delay, [5, 2])
     assert not np.any(mdl.info["feedthrough"]) and np.all(mdl.D == 0.0)
