@@ -525,8 +525,15 @@ def campaign_status_of(camp, cache):
 # --- soak: 200 random kills during `report --campaign demo`, then one clean run ------------------------------
 @pytest.mark.slow
 def test_soak_200_random_kills_during_report(tmp_path):
-    """Each kill lands at a uniformly random time of a forced report (computing or publishing); after every
-    kill the published set (if any) agrees with itself, and after one clean run with the artefacts."""
+    """200 SIGKILLs of a forced ``report --campaign demo --reduced``, each at a time drawn uniformly (seeded rng)
+    over the measured wall time of one cold run, so every phase (start-up, computing each stage, publishing) is
+    hit in proportion to its length.  After every kill the published set (if any) agrees with itself; after all
+    of them one clean run publishes files that agree with the artefacts, and the cache has no bad record.
+
+    The reduced demo is the smallest configuration that still runs every stage kind (a seeded source fanned out
+    over three cases, a filter per case, a gather, a report): one cold run is about 4 s here, so 200 kills take
+    about 10 min.  ``GUSTCLI_SOAK_KILLS`` sets the count, ``GUSTCLI_SOAK_LOG`` names a progress log.
+    """
     import random
     import subprocess
     import sys
@@ -534,16 +541,22 @@ def test_soak_200_random_kills_during_report(tmp_path):
     project = _make_project(tmp_path / "proj")
     cache, out = tmp_path / "c", tmp_path / "r"
     cmd = [sys.executable, "-m", "gustcli.cli", "--project", str(project), "--cache-dir", str(cache), "report",
-           "--campaign", "demo", "--out", str(out), "--force"]
+           "--campaign", "demo", "--reduced", "--out", str(out), "--force"]
     t0 = time.monotonic()
-    assert subprocess.run(cmd, cwd=project, capture_output=True).returncode == 0
+    first = subprocess.run(cmd[:-1], cwd=project, capture_output=True, text=True)  # cold: empty cache
     span = time.monotonic() - t0
+    assert first.returncode == 0 and "ran 8 of 8" in first.stderr, first.stderr
+    log_path = os.environ.get("GUSTCLI_SOAK_LOG")
+    log = open(log_path, "a", buffering=1) if log_path else None
     rng = random.Random(15)
-    outcomes = {"killed": 0, "finished": 0}
     n_kills = int(os.environ.get("GUSTCLI_SOAK_KILLS", "200"))  # 200 in the nightly run
-    for _ in range(n_kills):
+    outcomes = {"killed": 0, "finished": 0, "published_checked": 0}
+    disagreements = []
+    t_soak = time.monotonic()
+    for k in range(n_kills):
+        at = rng.uniform(0.0, span)
         proc = subprocess.Popen(cmd, cwd=project, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        time.sleep(rng.uniform(0.0, span * 1.1))
+        time.sleep(at)
         if proc.poll() is None:
             proc.kill()
             outcomes["killed"] += 1
@@ -551,10 +564,25 @@ def test_soak_200_random_kills_during_report(tmp_path):
             outcomes["finished"] += 1
         proc.wait()
         if (out / "demo").exists():
-            _check_published_set(out / "demo")
-    assert outcomes["killed"] >= 0.75 * n_kills, outcomes
-    print(f"soak: {outcomes}")
+            try:
+                _check_published_set(out / "demo")
+                outcomes["published_checked"] += 1
+            except AssertionError as exc:  # keep going: the count of disagreements is the result
+                disagreements.append((k, round(at, 3), str(exc)[:300]))
+        if log and (k + 1) % 10 == 0:
+            print(f"{k + 1}/{n_kills} {outcomes} disagreements={len(disagreements)} "
+                  f"{time.monotonic() - t_soak:.0f} s", file=log)
     r = subprocess.run(cmd[:-1], cwd=project, capture_output=True, text=True)
+    summary = (f"soak: cold run {span:.2f} s, {outcomes}, disagreements {len(disagreements)}, "
+               f"{time.monotonic() - t_soak:.0f} s for the kills, clean run exit {r.returncode}")
+    print(summary)
+    if log:
+        print(summary, file=log)
+        for d in disagreements:
+            print(f"disagreement after kill {d[0]} at {d[1]} s: {d[2]}", file=log)
+        log.close()
+    assert not disagreements, disagreements[:5]
+    assert outcomes["killed"] >= 0.75 * n_kills, outcomes
     assert r.returncode == 0, r.stderr
     _check_published_matches_cache(out / "demo", cache)
     assert not list(out.glob(".demo.new-*")) and not list(out.glob(".demo.old-*"))
