@@ -208,3 +208,51 @@ def test_full_campaign_issue14_checks(tmp_path):
     e = np.asarray(bd["fr_error_max"])
     for run in np.asarray(bd["runs"])[(e > 0.2) & ~np.asarray(bd["outlier"], bool)]:
         assert str(run) in html
+
+
+def _tustin_mag(num, den, f_hz, dt):
+    """|w_d(e^{jωΔt})| of w(s) = num(s)/den(s) discretised by Tustin, by hand: the bilinear map
+    s = (2/Δt)(z − 1)/(z + 1) takes z = e^{jωΔt} to s = j (2/Δt) tan(ωΔt/2), so w_d(e^{jωΔt}) = w(j (2/Δt) tan(ωΔt/2))."""
+    s = 1j * (2.0 / dt) * np.tan(np.pi * f_hz * dt)
+    return np.abs(np.polyval(num, s) / np.polyval(den, s))
+
+
+def _zoh_mag(num, den, f_hz, dt):
+    """The same weight sampled with a zero-order hold (scipy's cont2discrete, independent of python-control)."""
+    from scipy.signal import cont2discrete, freqz
+
+    b, a, _ = cont2discrete((num, den), dt, method="zoh")
+    _, h = freqz(np.ravel(b), a, worN=2 * np.pi * f_hz * dt)
+    return np.abs(h)
+
+
+def test_loops_figure_weights_are_the_tustin_discretised_paper_weights(reduced_run):
+    """The loops figure draws 1/|w| of the weights the discrete synthesis used (Tustin, as mixsyn_discrete does):
+    eq. 32 w_S = (1/M_S)(s + ω_S)/(s + ω_S A_S), eq. 33 w_u = 0.03 (s + ω_u)/(0.01 s + ω_u), eq. 26
+    w_o = k (s/ω_o2 + 1)/(s/ω_o1 + 1) with k = 0.95, f_o1 = 0.95 Hz, f_o2 = 1.11 Hz, and w_T the bound's fit.
+    A zero-order hold differs by more than the tolerance near Nyquist (checked on the same grid), so a switch
+    of the figure to ZOH fails here."""
+    camp, cache, res = reduced_run
+    man = res.manifests["synthesize"]
+    loops, ctrl = _load(cache, man, "loops"), _load(cache, man, "controller")
+    bound = _load(cache, res.manifests["bound"], "bound")
+    par = next(i for i in res.instances if i.id == "synthesize").params
+    dt = float(ctrl["dt"])
+    f = np.asarray(loops["freq_hz"], float)
+    w_s, w_u = 2 * np.pi * par["f_S_hz"], 2 * np.pi * par["f_u_hz"]
+    w_o1, w_o2 = 2 * np.pi * 0.95, 2 * np.pi * 1.11
+    weights = {
+        "inv_ws": ([1.0 / par["M_S"], w_s / par["M_S"]], [1.0, w_s * par["A_S"]]),
+        "inv_wu": ([0.03, 0.03 * w_u], [0.01, w_u]),
+        "inv_wo_paper": ([0.95 / w_o2, 0.95], [1.0 / w_o1, 1.0]),
+        "inv_wt": (np.asarray(bound["w_num"], float), np.asarray(bound["w_den"], float)),
+    }
+    assert par["w_T"] == "bound"
+    hi = f > 0.3 / dt  # where the two discretisations part
+    assert hi.sum() >= 10
+    for key, (num, den) in weights.items():
+        want = 1.0 / _tustin_mag(num, den, f, dt)
+        np.testing.assert_allclose(np.asarray(loops[key], float), want, rtol=1e-6, err_msg=key)
+        if key in ("inv_ws", "inv_wu"):  # weights whose corner is near Nyquist: ZOH visibly differs there
+            zoh = 1.0 / _zoh_mag(num, den, f, dt)
+            assert np.max(np.abs(zoh[hi] / want[hi] - 1.0)) > 1e-3, key

@@ -80,11 +80,61 @@ def test_reduced_campaign_runs_and_reports(saccon_project, tmp_path):
     # every planted low-voltage PRBS run is flagged (sec. 4.2)
     fam = _read(cache, res.manifests["identify_plant[alpha_deg=10.0]"], "family").frame
     assert set(fam.loc[fam["low_voltage"], "run"]) <= set(fam.loc[fam["outlier"], "run"])
+    _check_nominal_is_the_inlier_average(_read(cache, res.manifests["identify_plant[alpha_deg=10.0]"], "models"))
     assert "Fig. 7b" in html and "eq. 9" in html
     # determinism: a forced re-run of the rig on a fresh cache gives bit-identical artefacts
     cache2 = Cache(tmp_path / "c2")
     res2 = run_campaign(load_campaign(saccon_project, "saccon", reduced=True), cache2, until="acquire")
     assert res2.manifests["acquire"]["outputs"] == res.manifests["acquire"]["outputs"]
+
+
+def _continuous_tf_by_hand(A, B, C, D, dt):
+    """Numerator and monic denominator of the continuous plant whose ZOH sampling is (A, B, C, D): the matrix
+    logarithm of the augmented ZOH matrix [[A, B], [0, I]] is Δt [[Ac, Bc], [0, 0]] (Van Loan), then
+    scipy.signal.ss2tf (independent of python-control and of gustcli.synth.inversion)."""
+    from scipy.linalg import logm
+    from scipy.signal import ss2tf
+
+    n, m = A.shape[0], B.shape[1]
+    M = np.zeros((n + m, n + m))
+    M[:n, :n], M[:n, n:], M[n:, n:] = A, B, np.eye(m)
+    L = np.real(logm(M)) / dt
+    num, den = ss2tf(L[:n, :n], L[:n, n:], C, D)  # the leading numerator coefficient is ~0 (strictly proper)
+    return np.ravel(num) / den[0], den / den[0]
+
+
+def _check_nominal_is_the_inlier_average(ms):
+    """Sec. 4.2: the nominal is the average of the inlier models (coefficient-wise on their continuous transfer
+    functions), never including a flagged outlier, and the nominal member is its ZOH sampling."""
+    import warnings
+
+    from scipy.signal import BadCoefficients, cont2discrete, dfreqresp
+
+    warnings.simplefilter("ignore", BadCoefficients)  # a ~0 leading numerator coefficient (strictly proper plant)
+    dt = float(ms["dt"])
+    nom = int(ms["nominal"])
+    out = np.asarray(ms["outlier"], bool)
+    members = [k for k in range(ms["A"].shape[0]) if k != nom]
+    tfs = {k: _continuous_tf_by_hand(ms["A"][k], ms["B"][k], ms["C"][k], ms["D"][k], dt) for k in members}
+    inl = [k for k in members if not out[k]]
+    outl = [k for k in members if out[k]]
+    assert inl and outl, "the reduced saccon set at 10 deg must contain outliers for this check to mean anything"
+    num = np.mean([tfs[k][0] for k in inl], axis=0)
+    den = np.mean([tfs[k][1] for k in inl], axis=0)
+    np.testing.assert_allclose(ms["nominal_num"], num, rtol=1e-6, atol=1e-9 * np.abs(num).max())
+    np.testing.assert_allclose(ms["nominal_den"], den, rtol=1e-6, atol=1e-9 * np.abs(den).max())
+    # averaging the outliers in as well moves the DC gain of the nominal by more than the tolerance above
+    num_all = np.mean([tfs[k][0] for k in members], axis=0)
+    den_all = np.mean([tfs[k][1] for k in members], axis=0)
+    assert abs(num_all[-1] / den_all[-1] - num[-1] / den[-1]) > 1e-3 * abs(num[-1] / den[-1])
+    # the nominal member is the ZOH sampling of that average (frequency responses compared, realisations differ)
+    b, a, _ = cont2discrete((num, den), dt, method="zoh")
+    w = 2 * np.pi * np.geomspace(0.1, 0.45 / dt, 50) * dt
+    _, h_want = dfreqresp((np.ravel(b), a, dt), w=w)
+    A, B, C, D = (np.asarray(ms[k][nom], float) for k in "ABCD")
+    z = np.exp(1j * w)
+    h_got = np.array([(C @ np.linalg.solve(zi * np.eye(A.shape[0]) - A, B) + D)[0, 0] for zi in z])
+    np.testing.assert_allclose(h_got, h_want, rtol=1e-6)
 
 
 @pytest.mark.slow

@@ -285,3 +285,87 @@ def test_a_set_of_one_model_has_itself_as_nominal():
     from gustcli.ident.sets import nominal_index
 
     assert nominal_index(np.ones((1, 3, 1, 1), complex)) == 0
+
+
+# --- estimator stability guard (kalman_gain): an exact ARE solution that is not the stabilising one ----------
+def _scalar_are_solver(P):
+    def solve(a, b, q, r):
+        return np.array([[P]])
+    return solve
+
+
+@pytest.mark.parametrize("a,q,r,root,eig", [
+    # scalar filter ARE 2 a P − P²/r + q = 0 → P = r (a ± sqrt(a² + q/r)); a − P/r = ∓ sqrt(a² + q/r)
+    (-0.5, 0.1, 1.0, -0.5 - np.sqrt(0.35), np.sqrt(0.35)),   # the anti-stabilising root: a − L = +0.59
+    (0.0, 0.0, 1.0, 0.0, 0.0),                               # a = q = 0: P = 0, a − L = 0 (marginal)
+])
+def test_kalman_gain_refuses_an_estimator_that_is_not_asymptotically_stable(monkeypatch, a, q, r, root, eig):
+    """scipy returns the stabilising ARE solution or fails, so the guard after it is checked with a stand-in
+    solver returning another exact root of the same equation (derived above): the residual check passes, the
+    estimator pole is ``eig`` ≥ 0, and kalman_gain must raise — a pole at exactly 0 included (not asymptotically
+    stable), one in (0, 1) included (a guard on Re ≥ 1 would let it through)."""
+    import gustcli.estim.kalman as kal
+    from gustcli.errors import NumericalError
+
+    assert abs(2 * a * root - root ** 2 / r + q) < 1e-12  # it is a root of the ARE
+    assert abs((a - root / r) - eig) < 1e-12
+    monkeypatch.setattr(kal, "solve_continuous_are", _scalar_are_solver(root))
+    with pytest.raises(NumericalError, match="not stable"):
+        kal.kalman_gain([[a]], [[1.0]], [[q]], [[r]], rtol=1.0 if q == 0 else 1e-6)
+
+
+def test_kalman_gain_accepts_the_stabilising_root_by_hand():
+    """The same scalar case through scipy: P = r (a + sqrt(a² + q/r)), L = P/r, pole a − L = −sqrt(a² + q/r)."""
+    from gustcli.estim.kalman import kalman_gain
+
+    a, q, r = -0.5, 0.1, 1.0
+    L, P, _ = kalman_gain([[a]], [[1.0]], [[q]], [[r]])
+    assert P[0, 0] == pytest.approx(r * (a + np.sqrt(a * a + q / r)), rel=1e-10)
+    assert L[0, 0] == pytest.approx(P[0, 0] / r, rel=1e-12)
+
+
+# --- delay estimation: the relative-norm guard advances one lag at a time ----------------------------------
+def test_delay_skips_a_tiny_leading_lag_and_stops_at_the_first_real_one():
+    """y[t] = 0.002 u[t−2] + u[t−3] + 0.5 u[t−4] with 1e-4 noise.  The likelihood-ratio test finds lag 2 (tiny
+    but noise-free enough to be significant), so it stops at nk = 2; the docstring's rule (a lag counts when its
+    coefficient norm is ≥ rel_min = 5 % of the largest) then gives 3 by hand: |0.002| < 0.05, |1.0| ≥ 0.05.
+    Not 2 (the guard skipped) and not 4 (advanced past lag 3)."""
+    from scipy import special
+
+    from gustcli.ident.delay import estimate_delays
+
+    rng = np.random.default_rng(3)
+    T = 3000
+    u = rng.standard_normal((T, 1))
+    y = np.zeros((T, 1))
+    y[2:, 0] += 0.002 * u[:-2, 0]
+    y[3:, 0] += u[:-3, 0]
+    y[4:, 0] += 0.5 * u[:-4, 0]
+    y += 1e-4 * rng.standard_normal((T, 1))
+    d, stat = estimate_delays(u, y, max_delay=8, na=2, nb=3, return_stat=True)
+    # the statistic first exceeds its χ² threshold when lags 0..2 are dropped: the LR test alone says 2
+    thr = special.chdtri(np.arange(1, 4), 1e-4)
+    assert stat[0, 0] < thr[0] and stat[0, 1] < thr[1] and stat[0, 2] > thr[2]
+    assert d.tolist() == [3]
+
+
+# --- observer anti-windup gain: the predictor-form Kalman gain of the controller's dual ---------------------
+def test_observer_antiwindup_gain_is_the_dual_dlqe_gain():
+    """L = A P Cᵀ (C P Cᵀ + ρ I)⁻¹ with P the filter DARE solution for Q = I, R = ρ I: python-control's dlqe
+    (SLICOT/scipy DARE, predictor form x⁺ = A x + L (y − C x)) gives it independently; A − L C is stable."""
+    import control
+
+    from gustcli.sim.closed_loop import observer_antiwindup_gain
+
+    A = np.array([[0.9, 0.2, 0.0], [0.0, 0.7, 0.1], [0.05, 0.0, 0.5]])
+    B = np.array([[1.0, 0.0], [0.0, 1.0], [0.5, 0.5]])
+    C = np.array([[1.0, 0.0, 0.3], [0.0, 1.0, -0.2]])
+    K = control.ss(A, B, C, np.zeros((2, 2)), 0.01)
+    for rho in (1.0, 0.2):
+        L_ref, _, _ = control.dlqe(A, np.eye(3), C, np.eye(3), rho * np.eye(2))
+        L = observer_antiwindup_gain(K, rho=rho)
+        np.testing.assert_allclose(L, L_ref, rtol=1e-9, atol=1e-12)
+        assert np.max(np.abs(np.linalg.eigvals(A - L @ C))) < 1.0
+    assert observer_antiwindup_gain(control.ss([], [], [], np.zeros((1, 2)), 0.01)).shape == (0, 1)
+    with pytest.raises(ValueError):
+        observer_antiwindup_gain(K, rho=0.0)
