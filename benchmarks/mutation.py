@@ -1,9 +1,20 @@
 """Mutation testing of the core and the pipeline: how many single-point mistakes do the tests catch?
 
 A small AST mutation runner (mutmut 3 wants to run the whole suite through its own trampoline, which on a
-2-core machine shared by several people takes hours; this runs each mutant against the tests that cover its
-module).  For every target module it lists the mutation sites, takes a seeded sample of them, writes each
-mutant over the module in place, runs the module's tests with ``pytest -x`` and restores the file.
+2-core machine shared by several people takes hours; this runs each mutant against the tests that execute
+the mutated line).  For every target module it lists the mutation sites, takes a seeded sample of them,
+writes each mutant over the module in place, runs the covering tests with ``pytest -x`` and restores the file.
+
+Which tests run a line is measured, not guessed: ``--build-map`` runs the default suite once under coverage
+with one context per test (its node id), subprocesses included (a ``gustcli`` CLI started by a test is
+measured under the test's context through ``COVERAGE_PROCESS_START`` and ``${GUSTCLI_MUT_CTX}``), and writes
+``.mutation-map.json``: for every target line the tests that executed it, and every test's duration.  A mutant
+runs the tests that executed any line of its statement (for a compound statement, its header), fastest first,
+up to ``--budget`` seconds of their measured clean time; a mutant no test executes is a survivor without a run.
+A survivor of the budgeted subset is re-run against every covering test with ``--full`` (so a survivor is
+never an artefact of the selection; the count is conservative: a capped subset can only lose kills).  Lines
+run by a module- or session-scoped fixture are credited to the first test that set it up; running that test
+alone sets the fixture up again, so the selection still executes them.
 
 Operators (one change per mutant):
   comparison   < ↔ <=, > ↔ >=, == ↔ !=, is ↔ is not, in ↔ not in
@@ -12,46 +23,53 @@ Operators (one change per mutant):
   sign         drop a unary minus
   number       an int n → n + 1, a float x → 2 x (docstrings, strings and ``__all__`` are never touched)
 
-A mutant is *killed* when the tests fail, *timed out* when they run past 10 × the clean run (counted as
-killed, as mutmut does), *survived* otherwise.  Survivors are printed with file, line and the change, for a
-human to judge: some are equivalent (the change cannot alter behaviour, e.g. ``<`` ↔ ``<=`` on values that
-are never equal) and are listed as such after review.
+A mutant is *killed* when the tests fail, *timed out* when they run past 10 × their clean time + 30 s
+(counted as killed, as mutmut does), *survived* otherwise.  Survivors are printed with file, line and the
+change, for a human to judge: some are equivalent (the change cannot alter behaviour, e.g. ``<`` ↔ ``<=`` on
+values that are never equal) and are listed as such after review.
 
-Safety: the original bytes and mtime are restored after every mutant (also on Ctrl-C), a copy is kept in
+Safety: it rewrites target modules in place, so run it from a copy (``git archive HEAD | tar -x -C DIR``).
+The original bytes and mtime are restored after every mutant (also on Ctrl-C or SIGTERM), a copy is kept in
 ``<module>.mutation-backup`` while a mutant is in place and restored at the next start if a run was killed,
 and the test processes run with ``PYTHONDONTWRITEBYTECODE=1`` and a distinct source mtime so no mutant
 bytecode is ever cached.
 
-Usage::
+Usage (from the copy's root)::
 
-    nice python benchmarks/mutation.py                     # default sample, prints the score
-    nice python benchmarks/mutation.py --per-module 0      # every site (slow)
+    nice python benchmarks/mutation.py --build-map            # once: the suite under coverage (~2x its time)
+    nice python benchmarks/mutation.py --build-map tests/unit/test_mutation_killers.py   # merge new tests in
+    nice python benchmarks/mutation.py --per-module 10        # seeded sample, prints the score
+    nice python benchmarks/mutation.py --per-module 0         # every site (slow)
     nice python benchmarks/mutation.py --module gustcli/evaluate/metrics.py --list
-    nice python benchmarks/mutation.py --site "gustcli/stages/bound.py:88:1.0 -> 2.0"   # re-test a survivor
+    nice python benchmarks/mutation.py --full --site "gustcli/stages/bound.py:88:1.0 -> 2.0"   # a survivor
 """
 
 import argparse
 import ast
+import hashlib
+import json
 import os
 import random
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 
-#: module -> tests that cover it (fast ones; the full default suite per mutant would take hours)
-TARGETS = {
-    "gustcli/evaluate/metrics.py": ["tests/unit/evaluate", "tests/unit/test_mutation_killers.py"],
-    "gustcli/estim/kalman.py": ["tests/unit/estim", "tests/unit/test_mutation_killers.py"],
-    "gustcli/uncertainty/multiplicative.py": ["tests/unit/uncertainty", "tests/unit/test_mutation_killers.py"],
-    "gustcli/ident/sets.py": ["tests/unit/ident/test_sets.py", "tests/unit/test_mutation_killers.py"],
-    "gustcli/ident/delay.py": ["tests/unit/ident/test_delay.py", "tests/unit/test_mutation_killers.py"],
-    "gustcli/sim/closed_loop.py": ["tests/unit/sim", "tests/unit/test_mutation_killers.py"],
-    "gustcli/stages/bound.py": ["tests/unit/test_mutation_killers.py", "tests/unit/uncertainty"],
-    "gustcli/pipeline/cache.py": ["tests/unit/pipeline", "tests/unit/test_mutation_killers.py"],
-}
+#: the modules mutated: the generic core named in issue 15 and the pipeline's cache
+TARGET_GLOBS = ["gustcli/ident/*.py", "gustcli/uncertainty/*.py", "gustcli/estim/*.py", "gustcli/evaluate/*.py",
+                "gustcli/stages/*.py", "gustcli/pipeline/cache.py", "gustcli/sim/closed_loop.py"]
+MAP = REPO / ".mutation-map.json"
+
+
+def targets():
+    out = []
+    for g in TARGET_GLOBS:
+        out += sorted(str(p.relative_to(REPO)) for p in REPO.glob(g) if p.name != "__init__.py")
+    return out
+
 
 _CMP = {ast.Lt: ast.LtE, ast.LtE: ast.Lt, ast.Gt: ast.GtE, ast.GtE: ast.Gt, ast.Eq: ast.NotEq, ast.NotEq: ast.Eq,
         ast.Is: ast.IsNot, ast.IsNot: ast.Is, ast.In: ast.NotIn, ast.NotIn: ast.In}
@@ -146,21 +164,131 @@ def mutants(source):
         yield line, app.change, ast.unparse(new) + "\n"
 
 
+_PLUGIN = """
+import os, time, json
+import coverage
+
+_durations = {}
+
+
+def pytest_runtest_protocol(item, nextitem):
+    os.environ["GUSTCLI_MUT_CTX"] = item.nodeid  # read by the coverage rc of every subprocess the test starts
+    cov = coverage.Coverage.current()
+    if cov is not None:
+        cov.switch_context(item.nodeid)
+    item._mut_t0 = time.perf_counter()
+
+
+def pytest_runtest_logfinish(nodeid, location):
+    pass
+
+
+def pytest_runtest_makereport(item, call):
+    if call.when == "teardown":
+        _durations[item.nodeid] = time.perf_counter() - item._mut_t0
+
+
+def pytest_sessionfinish(session, exitstatus):
+    with open(os.environ["GUSTCLI_MUT_DURATIONS"], "w") as fh:
+        json.dump(_durations, fh)
+"""
+
+
+def _test_env(**extra):
+    return {**os.environ, "PYTHONDONTWRITEBYTECODE": "1", "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",
+            **extra}
+
+
+def _sha(rel):
+    return hashlib.sha256((REPO / rel).read_bytes()).hexdigest()
+
+
+def build_map(test_args, mods):
+    """Run the tests under coverage, one context per test; merge lines -> tests into MAP."""
+    work = Path(tempfile.mkdtemp(prefix="mutmap-"))
+    (work / "mut_ctx_plugin.py").write_text(_PLUGIN)
+    rc = work / "covrc"
+    include = ",".join(str(REPO / m) for m in mods)
+    rc.write_text(f"[run]\nparallel = true\ndata_file = {work / 'cov'}\ninclude = {include}\n"
+                  "context = ${GUSTCLI_MUT_CTX-}\n")
+    env = _test_env(COVERAGE_PROCESS_START=str(rc), GUSTCLI_MUT_DURATIONS=str(work / "durations.json"),
+                    PYTHONPATH=os.pathsep.join([str(work), str(REPO), os.environ.get("PYTHONPATH", "")]))
+    env.pop("GUSTCLI_MUT_CTX", None)
+    cmd = [sys.executable, "-m", "coverage", "run", f"--rcfile={rc}", "-m", "pytest", "-q", "-p", "no:cacheprovider",
+           "-p", "mut_ctx_plugin", "-m", "not slow and not browser", *test_args]
+    t0 = time.perf_counter()
+    r = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True)
+    print(r.stdout.strip().splitlines()[-1] if r.stdout.strip() else r.stderr[-2000:], flush=True)
+    subprocess.run([sys.executable, "-m", "coverage", "combine", f"--rcfile={rc}", "-q"], cwd=work, env=env,
+                   check=True)
+    import coverage
+
+    data = coverage.CoverageData(basename=str(work / "cov"))
+    data.read()
+    old = json.loads(MAP.read_text()) if MAP.is_file() else {"sources": {}, "durations": {}, "lines": {}}
+    durations = json.loads((work / "durations.json").read_text())
+    ran = set(durations)
+    old["durations"] = {k: v for k, v in old["durations"].items() if k not in ran} | durations
+    for f in data.measured_files():
+        rel = str(Path(f).resolve().relative_to(REPO))
+        by_line = data.contexts_by_lineno(f)
+        lines = {ln: set(t) for ln, t in old["lines"].get(rel, {}).items()} if old["sources"].get(rel) == _sha(rel) \
+            else {}
+        for ln in lines:
+            lines[ln] -= ran
+        for ln, ctxs in by_line.items():
+            lines.setdefault(str(ln), set()).update(c for c in ctxs if c)
+        old["lines"][rel] = {ln: sorted(t) for ln, t in lines.items() if t}
+        old["sources"][rel] = _sha(rel)
+    MAP.write_text(json.dumps(old, indent=0, sort_keys=True))
+    print(f"coverage map: {len(durations)} tests, {len(data.measured_files())} modules, "
+          f"{time.perf_counter() - t0:.0f} s; failed tests: {r.returncode != 0}", flush=True)
+
+
+def _statement_lines(tree, node):
+    """The lines of the innermost statement holding ``node`` (a compound statement: its header only)."""
+    best = None
+    for st in ast.walk(tree):
+        if isinstance(st, ast.stmt) and st.lineno <= node.lineno and node.end_lineno <= st.end_lineno:
+            if any(n is node for n in ast.walk(st)) and (best is None or st.end_lineno - st.lineno <=
+                                                           best.end_lineno - best.lineno):
+                best = st
+    if best is None:
+        return range(node.lineno, node.end_lineno + 1)
+    end = best.end_lineno
+    body = getattr(best, "body", None)
+    if isinstance(body, list) and body:
+        end = max(best.lineno, min(node.end_lineno, body[0].lineno - 1)) if node.lineno < body[0].lineno else end
+    return range(best.lineno, end + 1)
+
+
+def _covering_tests(cmap, rel, lines):
+    by_line = cmap["lines"].get(rel, {})
+    tests = set()
+    for ln in lines:
+        tests.update(by_line.get(str(ln), ()))
+    dur = cmap["durations"]
+    return sorted(tests, key=lambda t: (dur.get(t, 60.0), t))
+
+
 def _run_tests(tests, timeout):
-    env = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1", "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
-    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "-m", "not slow and not browser",
-           *tests]
+    with tempfile.NamedTemporaryFile("w", suffix=".args", delete=False) as fh:
+        fh.write("\n".join(tests) + "\n")
+    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider",
+           "-m", "not slow and not browser", f"@{fh.name}"]
     t0 = time.perf_counter()
     try:
-        r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=timeout, env=env)
+        r = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=timeout, env=_test_env())
     except subprocess.TimeoutExpired:
         return "timeout", time.perf_counter() - t0
+    finally:
+        os.unlink(fh.name)
     return ("survived" if r.returncode == 0 else "killed" if r.returncode == 1 else f"error {r.returncode}",
             time.perf_counter() - t0)
 
 
 def _restore_backups():
-    for rel in TARGETS:
+    for rel in targets():
         bak = REPO / (rel + ".mutation-backup")
         if bak.is_file():
             (REPO / rel).write_bytes(bak.read_bytes())
@@ -168,31 +296,60 @@ def _restore_backups():
             print(f"restored {rel} from a killed run's backup", file=sys.stderr)
 
 
-def run_module(rel, tests, per_module, rng, log, sites=None):
+def _select(cmap, rel, original, chosen, budget, full):
+    """(site index, line, change, tests, clean seconds) for each chosen mutant."""
+    src = original.decode("utf-8")
+    tree = ast.parse(src)
+    sites = _sites(tree)
+    out = []
+    for k in chosen:
+        node = sites[k][0]
+        tests = _covering_tests(cmap, rel, _statement_lines(tree, node))
+        if not full:
+            kept, t = [], 0.0
+            for name in tests:
+                d = cmap["durations"].get(name, 60.0)
+                if kept and t + d > budget:
+                    break
+                kept.append(name)
+                t += d
+            tests = kept
+        out.append((k, tests, sum(cmap["durations"].get(n, 60.0) for n in tests)))
+    return out
+
+
+def run_module(rel, cmap, per_module, rng, log, sites=None, budget=60.0, full=False):
     path = REPO / rel
     original = path.read_bytes()
     st = path.stat()
-    base, t_clean = _run_tests(tests, timeout=3600)
-    if base != "survived":
-        print(f"{rel}: the clean tests fail ({base}); skipped", file=sys.stderr)
-        return []
     all_mut = list(mutants(original.decode("utf-8")))
     if sites is not None:  # re-test named survivors: (line, change) pairs
         chosen = [k for k, (line, change, _) in enumerate(all_mut) if (line, change) in sites]
     else:
         chosen = sorted(rng.sample(range(len(all_mut)), per_module)) if 0 < per_module < len(all_mut) else \
             range(len(all_mut))
+    plan = _select(cmap, rel, original, chosen, budget, full)
+    union = sorted({t for _, tests, _ in plan for t in tests}, key=lambda t: cmap["durations"].get(t, 60.0))
+    if union:  # the selected tests must pass on the clean module, or a "kill" means nothing
+        base, _ = _run_tests(union, timeout=3600)
+        if base != "survived":
+            print(f"{rel}: the clean tests fail ({base}); skipped", file=sys.stderr)
+            return None
     bak = REPO / (rel + ".mutation-backup")
     bak.write_bytes(original)
     results = []
     try:
-        for i, k in enumerate(chosen):
+        for i, (k, tests, clean_s) in enumerate(plan):
             line, change, src = all_mut[k]
+            if not tests:
+                results.append((rel, line, change, "not run"))
+                log(f"  {rel}:{line:<5} {change:<22} {'not run':<9} (no test executes this line)")
+                continue
             path.write_text(src, "utf-8")
             os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns + (1000 + i) * 1_000_000_000))
-            outcome, wall = _run_tests(tests, timeout=max(10 * t_clean, 30))
+            outcome, wall = _run_tests(tests, timeout=10 * clean_s + 30)
             results.append((rel, line, change, outcome))
-            log(f"  {rel}:{line:<5} {change:<22} {outcome:<9} ({wall:.1f} s)")
+            log(f"  {rel}:{line:<5} {change:<22} {outcome:<9} ({wall:.1f} s, {len(tests)} tests)")
     finally:
         path.write_bytes(original)
         os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns))
@@ -202,12 +359,17 @@ def run_module(rel, tests, per_module, rng, log, sites=None):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--per-module", type=int, default=12, help="mutants sampled per module (0: all sites)")
+    ap.add_argument("--per-module", type=int, default=10, help="mutants sampled per module (0: all sites)")
     ap.add_argument("--seed", type=int, default=15)
     ap.add_argument("--module", action="append", help="only these modules (repeatable)")
     ap.add_argument("--list", action="store_true", help="list the mutation sites and exit")
     ap.add_argument("--site", action="append", metavar="MODULE:LINE:CHANGE",
                     help="re-test one mutant, as printed among the survivors (repeatable)")
+    ap.add_argument("--budget", type=float, default=60.0,
+                    help="seconds of measured clean test time per mutant (fastest covering tests first)")
+    ap.add_argument("--full", action="store_true", help="run every covering test (no budget)")
+    ap.add_argument("--build-map", nargs="*", metavar="TEST", default=None,
+                    help="measure which tests execute which lines (all tests, or these, merged into the map)")
     args = ap.parse_args(argv)
     import signal
 
@@ -217,22 +379,33 @@ def main(argv=None):
     signal.signal(signal.SIGINT, _stop)  # also when started in the background with SIGINT ignored
     signal.signal(signal.SIGTERM, _stop)
     _restore_backups()
+    if args.build_map is not None:
+        build_map(args.build_map or ["tests"], targets())
+        return 0
     wanted = {}
     for spec in args.site or []:
         rel, line, change = spec.split(":", 2)
         wanted.setdefault(rel, set()).add((int(line), change.strip()))
-    mods = list(wanted) if wanted else (args.module or list(TARGETS))
+    mods = list(wanted) if wanted else (args.module or targets())
     if args.list:
         for rel in mods:
             for line, change, _ in mutants((REPO / rel).read_text("utf-8")):
                 print(f"{rel}:{line} {change}")
         return 0
+    if not MAP.is_file():
+        print(f"no coverage map at {MAP}: run with --build-map first", file=sys.stderr)
+        return 2
+    cmap = json.loads(MAP.read_text())
+    stale = [m for m in mods if cmap["sources"].get(m) not in (None, _sha(m))]
+    if stale:
+        print(f"the coverage map is older than {', '.join(stale)}: run --build-map again", file=sys.stderr)
+        return 2
     rng = random.Random(args.seed)
     results, sites = [], {}
     for rel in mods:
-        print(f"{rel} (tests: {' '.join(TARGETS[rel])})", flush=True)
-        got = run_module(rel, TARGETS[rel], args.per_module, rng, lambda s: print(s, flush=True),
-                         sites=wanted.get(rel))
+        print(rel, flush=True)
+        got = run_module(rel, cmap, args.per_module, rng, lambda s: print(s, flush=True),
+                         sites=wanted.get(rel), budget=args.budget, full=args.full)
         if got:
             res, n_sites = got
             results += res
@@ -249,7 +422,7 @@ def main(argv=None):
     if surv:
         print("\nsurvivors (judge each: equivalent, or a missing test):")
         for rel, line, change, outcome in surv:
-            print(f"  {rel}:{line} {change} [{outcome}]")
+            print(f"  {rel}:{line}:{change} [{outcome}]")
     print(f"\nmutation score: {100 * killed / max(len(results), 1):.1f}% of {len(results)} mutants killed")
     return 0
 

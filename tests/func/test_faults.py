@@ -554,7 +554,7 @@ def test_soak_200_random_kills_during_report(tmp_path):
     log = open(log_path, "a", buffering=1) if log_path else None
     rng = random.Random(15)
     n_kills = int(os.environ.get("GUSTCLI_SOAK_KILLS", "200"))  # 200 in the nightly run
-    outcomes = {"killed": 0, "finished": 0, "published_checked": 0}
+    outcomes = {"killed": 0, "finished": 0, "mid_publish": 0, "published_checked": 0}
     disagreements = []
     t_soak = time.monotonic()
     for k in range(n_kills):
@@ -567,6 +567,8 @@ def test_soak_200_random_kills_during_report(tmp_path):
         else:
             outcomes["finished"] += 1
         proc.wait()
+        if list(out.glob(".demo.new-*")) or list(out.glob(".demo.old-*")):
+            outcomes["mid_publish"] += 1  # killed while the new report was being written or swapped in
         if (out / "demo").exists():
             try:
                 _check_published_set(out / "demo")
