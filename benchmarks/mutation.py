@@ -219,6 +219,9 @@ def build_map(test_args, mods):
     t0 = time.perf_counter()
     r = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True)
     print(r.stdout.strip().splitlines()[-1] if r.stdout.strip() else r.stderr[-2000:], flush=True)
+    if r.returncode != 0:  # a test failing on the clean code would count every mutant it covers as killed
+        print(r.stdout[-4000:], file=sys.stderr)
+        raise SystemExit("the clean tests fail under coverage: fix them before building the map")
     subprocess.run([sys.executable, "-m", "coverage", "combine", f"--rcfile={rc}", "-q"], cwd=work, env=env,
                    check=True)
     import coverage
@@ -318,7 +321,7 @@ def _select(cmap, rel, original, chosen, budget, full):
     return out
 
 
-def run_module(rel, cmap, per_module, rng, log, sites=None, budget=60.0, full=False):
+def run_module(rel, cmap, per_module, rng, log, sites=None, budget=30.0, full=False):
     path = REPO / rel
     original = path.read_bytes()
     st = path.stat()
@@ -329,12 +332,7 @@ def run_module(rel, cmap, per_module, rng, log, sites=None, budget=60.0, full=Fa
         chosen = sorted(rng.sample(range(len(all_mut)), per_module)) if 0 < per_module < len(all_mut) else \
             range(len(all_mut))
     plan = _select(cmap, rel, original, chosen, budget, full)
-    union = sorted({t for _, tests, _ in plan for t in tests}, key=lambda t: cmap["durations"].get(t, 60.0))
-    if union:  # the selected tests must pass on the clean module, or a "kill" means nothing
-        base, _ = _run_tests(union, timeout=3600)
-        if base != "survived":
-            print(f"{rel}: the clean tests fail ({base}); skipped", file=sys.stderr)
-            return None
+    # the selected tests passed on the clean code when the map was built (--build-map refuses a failing suite)
     bak = REPO / (rel + ".mutation-backup")
     bak.write_bytes(original)
     results = []
@@ -365,7 +363,7 @@ def main(argv=None):
     ap.add_argument("--list", action="store_true", help="list the mutation sites and exit")
     ap.add_argument("--site", action="append", metavar="MODULE:LINE:CHANGE",
                     help="re-test one mutant, as printed among the survivors (repeatable)")
-    ap.add_argument("--budget", type=float, default=60.0,
+    ap.add_argument("--budget", type=float, default=30.0,
                     help="seconds of measured clean test time per mutant (fastest covering tests first)")
     ap.add_argument("--full", action="store_true", help="run every covering test (no budget)")
     ap.add_argument("--build-map", nargs="*", metavar="TEST", default=None,
@@ -400,10 +398,10 @@ def main(argv=None):
     if stale:
         print(f"the coverage map is older than {', '.join(stale)}: run --build-map again", file=sys.stderr)
         return 2
-    rng = random.Random(args.seed)
     results, sites = [], {}
     for rel in mods:
         print(rel, flush=True)
+        rng = random.Random(f"{args.seed}:{rel}")  # per module: the sample does not depend on which others run
         got = run_module(rel, cmap, args.per_module, rng, lambda s: print(s, flush=True),
                          sites=wanted.get(rel), budget=args.budget, full=args.full)
         if got:
