@@ -308,6 +308,7 @@ def _select(cmap, rel, original, chosen, budget, full):
     for k in chosen:
         node = sites[k][0]
         tests = _covering_tests(cmap, rel, _statement_lines(tree, node))
+        n_cover = len(tests)
         if not full:
             kept, t = [], 0.0
             for name in tests:
@@ -317,7 +318,7 @@ def _select(cmap, rel, original, chosen, budget, full):
                 kept.append(name)
                 t += d
             tests = kept
-        out.append((k, tests, sum(cmap["durations"].get(n, 60.0) for n in tests)))
+        out.append((k, tests, sum(cmap["durations"].get(n, 60.0) for n in tests), n_cover))
     return out
 
 
@@ -337,7 +338,7 @@ def run_module(rel, cmap, per_module, rng, log, sites=None, budget=30.0, full=Fa
     bak.write_bytes(original)
     results = []
     try:
-        for i, (k, tests, clean_s) in enumerate(plan):
+        for i, (k, tests, clean_s, n_cover) in enumerate(plan):
             line, change, src = all_mut[k]
             if not tests:
                 results.append((rel, line, change, "not run"))
@@ -347,7 +348,7 @@ def run_module(rel, cmap, per_module, rng, log, sites=None, budget=30.0, full=Fa
             os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns + (1000 + i) * 1_000_000_000))
             outcome, wall = _run_tests(tests, timeout=10 * clean_s + 30)
             results.append((rel, line, change, outcome))
-            log(f"  {rel}:{line:<5} {change:<22} {outcome:<9} ({wall:.1f} s, {len(tests)} tests)")
+            log(f"  {rel}:{line:<5} {change:<22} {outcome:<9} ({wall:.1f} s, {len(tests)} of {n_cover} covering tests)")
     finally:
         path.write_bytes(original)
         os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns))

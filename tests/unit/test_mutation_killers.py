@@ -369,3 +369,20 @@ def test_observer_antiwindup_gain_is_the_dual_dlqe_gain():
     assert observer_antiwindup_gain(control.ss([], [], [], np.zeros((1, 2)), 0.01)).shape == (0, 1)
     with pytest.raises(ValueError):
         observer_antiwindup_gain(K, rho=0.0)
+
+
+# --- stage records are immutable ----------------------------------------------------------------------------
+def test_registry_entries_and_gathered_inputs_cannot_be_rebound(tmp_path):
+    """A StageSpec is shared static data of every campaign (GENERIC_STAGES, each campaign's STAGES), and a
+    Gathered/DataFile is handed to stage code: rebinding a field in one stage would change another's inputs or
+    cache key behind the runner's back.  So each is a frozen dataclass — assigning a field raises."""
+    import dataclasses
+
+    from gustcli.stages.base import DataFile, Gathered, StageSpec
+    from gustcli.stages.registry import GENERIC_STAGES
+
+    spec = next(iter(GENERIC_STAGES.values()))
+    for obj, field in ((spec, "module"), (spec, "params"), (Gathered({"a": 1}, "x[a=1]", None), "instance_id"),
+                       (DataFile(tmp_path, "0" * 64), "sha256")):
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            setattr(obj, field, getattr(obj, field))
