@@ -152,16 +152,20 @@ class _Apply(ast.NodeTransformer):
         return node
 
 
+def mutant(source, k):
+    """``(lineno, change, mutated_source)`` of site ``k`` of ``source``."""
+    tree = ast.parse(source)
+    node, kind, detail = _sites(tree)[k]
+    line = getattr(node, "lineno", 0)
+    app = _Apply(node, kind, detail)
+    new = ast.fix_missing_locations(app.visit(tree))
+    return line, app.change, ast.unparse(new) + "\n"
+
+
 def mutants(source):
     """``(lineno, change, mutated_source)`` for every site of ``source``."""
-    n = len(_sites(ast.parse(source)))
-    for k in range(n):
-        tree = ast.parse(source)
-        node, kind, detail = _sites(tree)[k]
-        line = getattr(node, "lineno", 0)
-        app = _Apply(node, kind, detail)
-        new = ast.fix_missing_locations(app.visit(tree))
-        yield line, app.change, ast.unparse(new) + "\n"
+    for k in range(len(_sites(ast.parse(source)))):
+        yield mutant(source, k)
 
 
 _PLUGIN = """
@@ -326,12 +330,12 @@ def run_module(rel, cmap, per_module, rng, log, sites=None, budget=30.0, full=Fa
     path = REPO / rel
     original = path.read_bytes()
     st = path.stat()
-    all_mut = list(mutants(original.decode("utf-8")))
+    text = original.decode("utf-8")
+    n_sites = len(_sites(ast.parse(text)))
     if sites is not None:  # re-test named survivors: (line, change) pairs
-        chosen = [k for k, (line, change, _) in enumerate(all_mut) if (line, change) in sites]
+        chosen = [k for k, (line, change, _) in enumerate(mutants(text)) if (line, change) in sites]
     else:
-        chosen = sorted(rng.sample(range(len(all_mut)), per_module)) if 0 < per_module < len(all_mut) else \
-            range(len(all_mut))
+        chosen = sorted(rng.sample(range(n_sites), per_module)) if 0 < per_module < n_sites else range(n_sites)
     plan = _select(cmap, rel, original, chosen, budget, full)
     # the selected tests passed on the clean code when the map was built (--build-map refuses a failing suite)
     bak = REPO / (rel + ".mutation-backup")
@@ -339,7 +343,7 @@ def run_module(rel, cmap, per_module, rng, log, sites=None, budget=30.0, full=Fa
     results = []
     try:
         for i, (k, tests, clean_s, n_cover) in enumerate(plan):
-            line, change, src = all_mut[k]
+            line, change, src = mutant(text, k)
             if not tests:
                 results.append((rel, line, change, "not run"))
                 log(f"  {rel}:{line:<5} {change:<22} {'not run':<9} (no test executes this line)")
@@ -353,7 +357,7 @@ def run_module(rel, cmap, per_module, rng, log, sites=None, budget=30.0, full=Fa
         path.write_bytes(original)
         os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns))
         bak.unlink(missing_ok=True)
-    return results, len(all_mut)
+    return results, n_sites
 
 
 def main(argv=None):

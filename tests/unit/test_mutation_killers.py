@@ -279,6 +279,9 @@ def test_bound_size_checks_count_the_bytes_by_hand(monkeypatch):
     monkeypatch.setenv("GUSTCLI_MAX_BYTES", str(16 * 4 * F * 2 * 3 - 1))
     with pytest.raises(InputError, match=r"\(4, 100, 2, 3\) complex responses"):
         bound_arrays(one, points=F, f_min=0.1)
+    monkeypatch.setenv("GUSTCLI_MAX_BYTES", str(16 * 4 * F * 2 * 3))
+    one.arrays.update(C=np.ones((4, 2, 1)) * np.array([1.0, 1.2, 1.1, 0.9]).reshape(4, 1, 1))  # distinct models
+    bound_arrays(one, points=F, f_min=0.1)  # exactly at the limit: allowed (16 bytes per complex, not more)
 
 
 def test_a_set_of_one_model_has_itself_as_nominal():
@@ -386,3 +389,87 @@ def test_registry_entries_and_gathered_inputs_cannot_be_rebound(tmp_path):
                        (DataFile(tmp_path, "0" * 64), "sha256")):
         with pytest.raises(dataclasses.FrozenInstanceError):
             setattr(obj, field, getattr(obj, field))
+
+
+# --- boundaries named in error messages ------------------------------------------------------------------------
+def test_delay_estimation_needs_exactly_three_samples_per_regressor():
+    """The message says "need at least k0 + 3·nreg": with k0 = max(max_delay + nb, na) and nreg = na·p +
+    (max_delay + nb + 1)·m (the ARX regressors), T = k0 + 3·nreg is accepted and one sample fewer refused."""
+    from gustcli.errors import InputError
+    from gustcli.ident.delay import estimate_delays
+
+    max_delay, na, nb, m, p = 2, 2, 2, 1, 1
+    k0 = max(max_delay + nb, na)
+    nreg = na * p + (max_delay + nb + 1) * m
+    T = k0 + 3 * nreg  # 4 + 21 = 25
+    rng = np.random.default_rng(0)
+    u = rng.standard_normal((T, m))
+    y = np.zeros((T, p))
+    y[1:, 0] = u[:-1, 0]
+    y += 1e-3 * rng.standard_normal((T, p))
+    estimate_delays(u, y, max_delay=max_delay, na=na, nb=nb)
+    with pytest.raises(InputError, match=f"need at least {T}"):
+        estimate_delays(u[:-1], y[:-1], max_delay=max_delay, na=na, nb=nb)
+
+
+@pytest.mark.parametrize("f_min", [0.0, 0.5 / 0.01])
+def test_bound_refuses_f_min_at_zero_or_nyquist_as_bad_input(f_min):
+    """f_min must lie strictly inside (0, Nyquist): at 0 the grid size is log10(∞) and at Nyquist the grid is
+    one point; both are the user's input, so InputError naming f_min — never a ZeroDivisionError (exit 1)."""
+    from gustcli.errors import InputError
+    from gustcli.stages.bound import bound_arrays
+
+    with pytest.raises(InputError, match="f_min"):
+        bound_arrays(_first_order_set([1.0, 1.2]), f_min=f_min)
+
+
+def test_bands_above_on_a_single_frequency_point():
+    """One grid point is a valid (degenerate) grid: a band [f, f] when l_o ≥ level there, none otherwise; an
+    empty grid is refused."""
+    from gustcli.errors import InputError
+    from gustcli.uncertainty.multiplicative import bands_above
+
+    assert bands_above([2.0], [1.5]) == [(2.0, 2.0)]
+    assert bands_above([2.0], [0.5]) == []
+    with pytest.raises(InputError):
+        bands_above([], [])
+
+
+def test_splice_doc_replaces_the_generated_section_or_appends_it():
+    """The generated stage reference sits between DOC_BEGIN and DOC_END: splicing replaces exactly that span
+    (text before and after kept byte for byte), and a document without the markers gets it appended after one
+    blank line."""
+    from gustcli.stages.catalog import DOC_BEGIN, DOC_END, splice_doc
+
+    new = f"{DOC_BEGIN}\nNEW\n{DOC_END}\n"
+    doc = f"# Title\n\nintro\n{DOC_BEGIN}\nOLD\n{DOC_END}\n\n## After\n"
+    assert splice_doc(doc, new) == f"# Title\n\nintro\n{DOC_BEGIN}\nNEW\n{DOC_END}\n\n## After\n"
+    assert splice_doc("# Title\n\n", new) == "# Title\n\n" + new
+    assert splice_doc(f"only {DOC_BEGIN} begin\n", new) == f"only {DOC_BEGIN} begin\n\n" + new
+
+
+def test_output_uncertainty_reports_the_nominal_condition_number():
+    """cond(ω) = σ_max(G_n)/σ_min(G_n): for G_n = diag(3, 0.5) it is 6 at every frequency (σ_min below 1 is
+    still a finite condition number; only σ_min = 0 is infinite, and that is refused as singular)."""
+    from gustcli.uncertainty.multiplicative import output_uncertainty
+
+    F = 3
+    Gn = np.tile(np.diag([3.0, 0.5]).astype(complex), (F, 1, 1))
+    G = np.stack([Gn, 1.1 * Gn])
+    unc = output_uncertainty(G, 0)
+    np.testing.assert_allclose(unc.cond, 6.0, rtol=1e-12)
+    np.testing.assert_allclose(unc.l_o, 0.1, rtol=1e-9)  # (1.1 G_n − G_n) G_n⁻¹ = 0.1 I
+
+
+def test_bound_outputs_by_name_prefix_or_index_and_nothing_past_the_last():
+    """Outputs are picked by name, by ``y_<name>``, or by a 0-based index below the output count; index 2 of
+    two outputs is refused (InputError naming the choices), not an IndexError later."""
+    from gustcli.errors import InputError
+    from gustcli.stages.bound import _output_rows
+
+    a = {"outputs": np.array(["SG01", "LASER"])}
+    assert _output_rows(a, None) == [0, 1]
+    assert _output_rows(a, ["LASER", "y_SG01"]) == [1, 0]
+    assert _output_rows(a, ["1"]) == [1]
+    with pytest.raises(InputError, match="expected one of SG01, LASER"):
+        _output_rows(a, ["2"])
