@@ -473,3 +473,48 @@ def test_bound_outputs_by_name_prefix_or_index_and_nothing_past_the_last():
     assert _output_rows(a, ["1"]) == [1]
     with pytest.raises(InputError, match="expected one of SG01, LASER"):
         _output_rows(a, ["2"])
+
+
+def test_open_loop_simulate_is_the_plants_own_recursion(tmp_path):
+    """``simulate`` without a controller on u_* columns: x[k+1] = a x[k] + u[k], y[k] = c x[k] (the nominal of a
+    first-order set, x[0] = 0), recursed by hand here — no disturbance columns means nothing is added to y."""
+    from gustcli.artefacts import read_artefact, write_artefact
+    from gustcli.stages.generic import simulate_file
+
+    a, c, n = 0.9, 1.5, 50
+    plant = tmp_path / "m.npz"
+    write_artefact(_first_order_set([c, 1.6]), plant)
+    u = np.random.default_rng(5).standard_normal(n)
+    sig = tmp_path / "u.csv"
+    pd.DataFrame({"t": np.arange(n) * 0.01, "u_u": u}).to_csv(sig, index=False)
+    out = tmp_path / "y.parquet"
+    simulate_file(plant, sig, out)
+    x, want = 0.0, np.empty(n)
+    for k in range(n):
+        want[k] = c * x
+        x = a * x + u[k]
+    np.testing.assert_allclose(read_artefact(out).frame["y_y"].to_numpy(), want, rtol=1e-12, atol=1e-12)
+
+
+def test_evaluate_against_open_loop_starts_at_the_settle_sample(tmp_path):
+    """Closed vs open loop over t ≥ settle_s (the sample at settle_s included): a spike on that sample and one
+    just before it make any other window start visible."""
+    from gustcli.artefacts import read_artefact
+    from gustcli.stages.generic import evaluate_file
+
+    n, k0 = 400, 100
+    t = np.arange(n) * 0.01
+    rng = np.random.default_rng(8)
+    ol, cl = rng.standard_normal(n), 0.5 * rng.standard_normal(n)
+    ol[k0 - 1], ol[k0] = 40.0, -25.0
+    f = tmp_path / "s.csv"
+    pd.DataFrame({"t": t, "y_a": cl, "y_a_ol": ol}).to_csv(f, index=False)
+    out = tmp_path / "m.parquet"
+    evaluate_file(f, out, settle_s=t[k0])
+    m = read_artefact(out).frame.set_index("metric")["value"]
+
+    def rms0(v):
+        return np.sqrt(np.mean((v - v.mean()) ** 2))
+
+    r_ol, r_cl = rms0(ol[k0:]), rms0(cl[k0:])
+    assert m["rms_reduction_pct"] == pytest.approx(100 * (1 - r_cl / r_ol), rel=1e-9)
