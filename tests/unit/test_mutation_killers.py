@@ -518,3 +518,33 @@ def test_evaluate_against_open_loop_starts_at_the_settle_sample(tmp_path):
 
     r_ol, r_cl = rms0(ol[k0:]), rms0(cl[k0:])
     assert m["rms_reduction_pct"] == pytest.approx(100 * (1 - r_cl / r_ol), rel=1e-9)
+
+
+def test_mixsyn_term_norms_are_each_terms_peak_on_a_dense_grid():
+    """G(z) = 0.5/(z − 0.5), K = 0.8, constant weights W_S = 2, W_U = 3, W_T = 5 (Δt = 0.1 s): on z = e^{jθ}
+    S = 1/(1 + GK), T = GK/(1 + GK), KS = K S, so the three norms are 2 max|S|, 3·0.8 max|S| and 5 max|T|,
+    taken here on 200 001 points of [0, π]; each field must hold its own term (a swap fails), and the result is
+    a frozen record."""
+    import dataclasses
+    from types import SimpleNamespace
+
+    import control
+
+    from gustcli.evaluate.loops import mixsyn_term_norms
+
+    dt = 0.1
+    G = control.ss(control.tf([0.5], [1.0, -0.5], dt))
+    K = control.ss([], [], [], [[0.8]], dt)
+    w = {k: control.ss([], [], [], [[v]], dt) for k, v in (("WS", 2.0), ("WU", 3.0), ("WT", 5.0))}
+    res = SimpleNamespace(G=G, K=K, **w)
+    z = np.exp(1j * np.linspace(0.0, np.pi, 200_001))
+    L = 0.5 / (z - 0.5) * 0.8
+    S, T = 1 / (1 + L), L / (1 + L)
+    tn = mixsyn_term_norms(res)
+    assert tn.ws_s == pytest.approx(2.0 * np.abs(S).max(), rel=1e-6)
+    assert tn.wu_ks == pytest.approx(3.0 * 0.8 * np.abs(S).max(), rel=1e-6)
+    assert tn.wt_t == pytest.approx(5.0 * np.abs(T).max(), rel=1e-6)
+    hand = {"W_S": 2.0 * np.abs(S).max(), "W_U": 2.4 * np.abs(S).max(), "W_T": 5.0 * np.abs(T).max()}
+    assert tn.binding() == max(hand, key=hand.get) == "W_U"  # 3.27 against 2.73 and 2.22
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        tn.ws_s = 0.0
