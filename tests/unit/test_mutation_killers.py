@@ -548,3 +548,30 @@ def test_mixsyn_term_norms_are_each_terms_peak_on_a_dense_grid():
     assert tn.binding() == max(hand, key=hand.get) == "W_U"  # 3.27 against 2.73 and 2.22
     with pytest.raises(dataclasses.FrozenInstanceError):
         tn.ws_s = 0.0
+
+
+def test_git_commit_reads_loose_packed_and_detached_heads(tmp_path):
+    """Git's on-disk layout (gitrepository-layout(5)): HEAD is ``ref: refs/heads/<b>`` or a bare sha; the ref is a
+    loose file ``refs/heads/<b>`` or a line ``<sha> refs/heads/<b>`` of ``packed-refs``.  A worktree's ``.git``
+    file (not a directory) and a missing ref give ''."""
+    from gustcli.stages.reporting import git_commit
+
+    sha1, sha2, sha3 = "a" * 40, "b" * 40, "c" * 40
+    loose = tmp_path / "loose"
+    (loose / ".git" / "refs" / "heads").mkdir(parents=True)
+    (loose / ".git" / "HEAD").write_text("ref: refs/heads/main\n")
+    (loose / ".git" / "refs" / "heads" / "main").write_text(sha1 + "\n")
+    (loose / "sub").mkdir()
+    assert git_commit(loose / "sub") == sha1
+    packed = tmp_path / "packed"
+    (packed / ".git").mkdir(parents=True)
+    (packed / ".git" / "HEAD").write_text("ref: refs/heads/dev\n")
+    (packed / ".git" / "packed-refs").write_text(f"# pack-refs with: peeled\n{sha3} refs/heads/devx\n"
+                                                 f"{sha2} refs/heads/dev\n")
+    assert git_commit(packed) == sha2
+    (packed / ".git" / "HEAD").write_text("ref: refs/heads/gone\n")
+    assert git_commit(packed) == ""
+    detached = tmp_path / "detached"
+    (detached / ".git").mkdir(parents=True)
+    (detached / ".git" / "HEAD").write_text(sha3 + "\n")
+    assert git_commit(detached) == sha3
