@@ -279,9 +279,299 @@ def test_bound_size_checks_count_the_bytes_by_hand(monkeypatch):
     monkeypatch.setenv("GUSTCLI_MAX_BYTES", str(16 * 4 * F * 2 * 3 - 1))
     with pytest.raises(InputError, match=r"\(4, 100, 2, 3\) complex responses"):
         bound_arrays(one, points=F, f_min=0.1)
+    monkeypatch.setenv("GUSTCLI_MAX_BYTES", str(16 * 4 * F * 2 * 3))
+    one.arrays.update(C=np.ones((4, 2, 1)) * np.array([1.0, 1.2, 1.1, 0.9]).reshape(4, 1, 1))  # distinct models
+    bound_arrays(one, points=F, f_min=0.1)  # exactly at the limit: allowed (16 bytes per complex, not more)
 
 
 def test_a_set_of_one_model_has_itself_as_nominal():
     from gustcli.ident.sets import nominal_index
 
     assert nominal_index(np.ones((1, 3, 1, 1), complex)) == 0
+
+
+# --- estimator stability guard (kalman_gain): an exact ARE solution that is not the stabilising one ----------
+def _scalar_are_solver(P):
+    def solve(a, b, q, r):
+        return np.array([[P]])
+    return solve
+
+
+@pytest.mark.parametrize("a,q,r,root,eig", [
+    # scalar filter ARE 2 a P − P²/r + q = 0 → P = r (a ± sqrt(a² + q/r)); a − P/r = ∓ sqrt(a² + q/r)
+    (-0.5, 0.1, 1.0, -0.5 - np.sqrt(0.35), np.sqrt(0.35)),   # the anti-stabilising root: a − L = +0.59
+    (0.0, 0.0, 1.0, 0.0, 0.0),                               # a = q = 0: P = 0, a − L = 0 (marginal)
+])
+def test_kalman_gain_refuses_an_estimator_that_is_not_asymptotically_stable(monkeypatch, a, q, r, root, eig):
+    """scipy returns the stabilising ARE solution or fails, so the guard after it is checked with a stand-in
+    solver returning another exact root of the same equation (derived above): the residual check passes, the
+    estimator pole is ``eig`` ≥ 0, and kalman_gain must raise — a pole at exactly 0 included (not asymptotically
+    stable), one in (0, 1) included (a guard on Re ≥ 1 would let it through)."""
+    import gustcli.estim.kalman as kal
+    from gustcli.errors import NumericalError
+
+    assert abs(2 * a * root - root ** 2 / r + q) < 1e-12  # it is a root of the ARE
+    assert abs((a - root / r) - eig) < 1e-12
+    monkeypatch.setattr(kal, "solve_continuous_are", _scalar_are_solver(root))
+    with pytest.raises(NumericalError, match="not stable"):
+        kal.kalman_gain([[a]], [[1.0]], [[q]], [[r]], rtol=1.0 if q == 0 else 1e-6)
+
+
+def test_kalman_gain_accepts_the_stabilising_root_by_hand():
+    """The same scalar case through scipy: P = r (a + sqrt(a² + q/r)), L = P/r, pole a − L = −sqrt(a² + q/r)."""
+    from gustcli.estim.kalman import kalman_gain
+
+    a, q, r = -0.5, 0.1, 1.0
+    L, P, _ = kalman_gain([[a]], [[1.0]], [[q]], [[r]])
+    assert P[0, 0] == pytest.approx(r * (a + np.sqrt(a * a + q / r)), rel=1e-10)
+    assert L[0, 0] == pytest.approx(P[0, 0] / r, rel=1e-12)
+
+
+# --- delay estimation: the relative-norm guard advances one lag at a time ----------------------------------
+def test_delay_skips_a_tiny_leading_lag_and_stops_at_the_first_real_one():
+    """y[t] = 0.002 u[t−2] + u[t−3] + 0.5 u[t−4] with 1e-4 noise.  The likelihood-ratio test finds lag 2 (tiny
+    but noise-free enough to be significant), so it stops at nk = 2; the docstring's rule (a lag counts when its
+    coefficient norm is ≥ rel_min = 5 % of the largest) then gives 3 by hand: |0.002| < 0.05, |1.0| ≥ 0.05.
+    Not 2 (the guard skipped) and not 4 (advanced past lag 3)."""
+    from scipy import special
+
+    from gustcli.ident.delay import estimate_delays
+
+    rng = np.random.default_rng(3)
+    T = 3000
+    u = rng.standard_normal((T, 1))
+    y = np.zeros((T, 1))
+    y[2:, 0] += 0.002 * u[:-2, 0]
+    y[3:, 0] += u[:-3, 0]
+    y[4:, 0] += 0.5 * u[:-4, 0]
+    y += 1e-4 * rng.standard_normal((T, 1))
+    d, stat = estimate_delays(u, y, max_delay=8, na=2, nb=3, return_stat=True)
+    # the statistic first exceeds its χ² threshold when lags 0..2 are dropped: the LR test alone says 2
+    thr = special.chdtri(np.arange(1, 4), 1e-4)
+    assert stat[0, 0] < thr[0] and stat[0, 1] < thr[1] and stat[0, 2] > thr[2]
+    assert d.tolist() == [3]
+
+
+# --- observer anti-windup gain: the predictor-form Kalman gain of the controller's dual ---------------------
+def test_observer_antiwindup_gain_is_the_dual_dlqe_gain():
+    """L = A P Cᵀ (C P Cᵀ + ρ I)⁻¹ with P the filter DARE solution for Q = I, R = ρ I: python-control's dlqe
+    (SLICOT/scipy DARE, predictor form x⁺ = A x + L (y − C x)) gives it independently; A − L C is stable."""
+    import control
+
+    from gustcli.sim.closed_loop import observer_antiwindup_gain
+
+    A = np.array([[0.9, 0.2, 0.0], [0.0, 0.7, 0.1], [0.05, 0.0, 0.5]])
+    B = np.array([[1.0, 0.0], [0.0, 1.0], [0.5, 0.5]])
+    C = np.array([[1.0, 0.0, 0.3], [0.0, 1.0, -0.2]])
+    K = control.ss(A, B, C, np.zeros((2, 2)), 0.01)
+    for rho in (1.0, 0.2):
+        L_ref, _, _ = control.dlqe(A, np.eye(3), C, np.eye(3), rho * np.eye(2))
+        L = observer_antiwindup_gain(K, rho=rho)
+        np.testing.assert_allclose(L, L_ref, rtol=1e-9, atol=1e-12)
+        assert np.max(np.abs(np.linalg.eigvals(A - L @ C))) < 1.0
+    assert observer_antiwindup_gain(control.ss([], [], [], np.zeros((1, 2)), 0.01)).shape == (0, 1)
+    with pytest.raises(ValueError):
+        observer_antiwindup_gain(K, rho=0.0)
+
+
+# --- stage records are immutable ----------------------------------------------------------------------------
+def test_registry_entries_and_gathered_inputs_cannot_be_rebound(tmp_path):
+    """A StageSpec is shared static data of every campaign (GENERIC_STAGES, each campaign's STAGES), and a
+    Gathered/DataFile is handed to stage code: rebinding a field in one stage would change another's inputs or
+    cache key behind the runner's back.  So each is a frozen dataclass — assigning a field raises."""
+    import dataclasses
+
+    from gustcli.stages.base import DataFile, Gathered, StageSpec
+    from gustcli.stages.registry import GENERIC_STAGES
+
+    spec = next(iter(GENERIC_STAGES.values()))
+    for obj, field in ((spec, "module"), (spec, "params"), (Gathered({"a": 1}, "x[a=1]", None), "instance_id"),
+                       (DataFile(tmp_path, "0" * 64), "sha256")):
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            setattr(obj, field, getattr(obj, field))
+
+
+# --- boundaries named in error messages ------------------------------------------------------------------------
+def test_delay_estimation_needs_exactly_three_samples_per_regressor():
+    """The message says "need at least k0 + 3·nreg": with k0 = max(max_delay + nb, na) and nreg = na·p +
+    (max_delay + nb + 1)·m (the ARX regressors), T = k0 + 3·nreg is accepted and one sample fewer refused."""
+    from gustcli.errors import InputError
+    from gustcli.ident.delay import estimate_delays
+
+    max_delay, na, nb, m, p = 2, 2, 2, 1, 1
+    k0 = max(max_delay + nb, na)
+    nreg = na * p + (max_delay + nb + 1) * m
+    T = k0 + 3 * nreg  # 4 + 21 = 25
+    rng = np.random.default_rng(0)
+    u = rng.standard_normal((T, m))
+    y = np.zeros((T, p))
+    y[1:, 0] = u[:-1, 0]
+    y += 1e-3 * rng.standard_normal((T, p))
+    estimate_delays(u, y, max_delay=max_delay, na=na, nb=nb)
+    with pytest.raises(InputError, match=f"need at least {T}"):
+        estimate_delays(u[:-1], y[:-1], max_delay=max_delay, na=na, nb=nb)
+
+
+@pytest.mark.parametrize("f_min", [0.0, 0.5 / 0.01])
+def test_bound_refuses_f_min_at_zero_or_nyquist_as_bad_input(f_min):
+    """f_min must lie strictly inside (0, Nyquist): at 0 the grid size is log10(∞) and at Nyquist the grid is
+    one point; both are the user's input, so InputError naming f_min — never a ZeroDivisionError (exit 1)."""
+    from gustcli.errors import InputError
+    from gustcli.stages.bound import bound_arrays
+
+    with pytest.raises(InputError, match="f_min"):
+        bound_arrays(_first_order_set([1.0, 1.2]), f_min=f_min)
+
+
+def test_bands_above_on_a_single_frequency_point():
+    """One grid point is a valid (degenerate) grid: a band [f, f] when l_o ≥ level there, none otherwise; an
+    empty grid is refused."""
+    from gustcli.errors import InputError
+    from gustcli.uncertainty.multiplicative import bands_above
+
+    assert bands_above([2.0], [1.5]) == [(2.0, 2.0)]
+    assert bands_above([2.0], [0.5]) == []
+    with pytest.raises(InputError):
+        bands_above([], [])
+
+
+def test_splice_doc_replaces_the_generated_section_or_appends_it():
+    """The generated stage reference sits between DOC_BEGIN and DOC_END: splicing replaces exactly that span
+    (text before and after kept byte for byte), and a document without the markers gets it appended after one
+    blank line."""
+    from gustcli.stages.catalog import DOC_BEGIN, DOC_END, splice_doc
+
+    new = f"{DOC_BEGIN}\nNEW\n{DOC_END}\n"
+    doc = f"# Title\n\nintro\n{DOC_BEGIN}\nOLD\n{DOC_END}\n\n## After\n"
+    assert splice_doc(doc, new) == f"# Title\n\nintro\n{DOC_BEGIN}\nNEW\n{DOC_END}\n\n## After\n"
+    assert splice_doc("# Title\n\n", new) == "# Title\n\n" + new
+    assert splice_doc(f"only {DOC_BEGIN} begin\n", new) == f"only {DOC_BEGIN} begin\n\n" + new
+
+
+def test_output_uncertainty_reports_the_nominal_condition_number():
+    """cond(ω) = σ_max(G_n)/σ_min(G_n): for G_n = diag(3, 0.5) it is 6 at every frequency (σ_min below 1 is
+    still a finite condition number; only σ_min = 0 is infinite, and that is refused as singular)."""
+    from gustcli.uncertainty.multiplicative import output_uncertainty
+
+    F = 3
+    Gn = np.tile(np.diag([3.0, 0.5]).astype(complex), (F, 1, 1))
+    G = np.stack([Gn, 1.1 * Gn])
+    unc = output_uncertainty(G, 0)
+    np.testing.assert_allclose(unc.cond, 6.0, rtol=1e-12)
+    np.testing.assert_allclose(unc.l_o, 0.1, rtol=1e-9)  # (1.1 G_n − G_n) G_n⁻¹ = 0.1 I
+
+
+def test_bound_outputs_by_name_prefix_or_index_and_nothing_past_the_last():
+    """Outputs are picked by name, by ``y_<name>``, or by a 0-based index below the output count; index 2 of
+    two outputs is refused (InputError naming the choices), not an IndexError later."""
+    from gustcli.errors import InputError
+    from gustcli.stages.bound import _output_rows
+
+    a = {"outputs": np.array(["SG01", "LASER"])}
+    assert _output_rows(a, None) == [0, 1]
+    assert _output_rows(a, ["LASER", "y_SG01"]) == [1, 0]
+    assert _output_rows(a, ["1"]) == [1]
+    with pytest.raises(InputError, match="expected one of SG01, LASER"):
+        _output_rows(a, ["2"])
+
+
+def test_open_loop_simulate_is_the_plants_own_recursion(tmp_path):
+    """``simulate`` without a controller on u_* columns: x[k+1] = a x[k] + u[k], y[k] = c x[k] (the nominal of a
+    first-order set, x[0] = 0), recursed by hand here — no disturbance columns means nothing is added to y."""
+    from gustcli.artefacts import read_artefact, write_artefact
+    from gustcli.stages.generic import simulate_file
+
+    a, c, n = 0.9, 1.5, 50
+    plant = tmp_path / "m.npz"
+    write_artefact(_first_order_set([c, 1.6]), plant)
+    u = np.random.default_rng(5).standard_normal(n)
+    sig = tmp_path / "u.csv"
+    pd.DataFrame({"t": np.arange(n) * 0.01, "u_u": u}).to_csv(sig, index=False)
+    out = tmp_path / "y.parquet"
+    simulate_file(plant, sig, out)
+    x, want = 0.0, np.empty(n)
+    for k in range(n):
+        want[k] = c * x
+        x = a * x + u[k]
+    np.testing.assert_allclose(read_artefact(out).frame["y_y"].to_numpy(), want, rtol=1e-12, atol=1e-12)
+
+
+def test_evaluate_against_open_loop_starts_at_the_settle_sample(tmp_path):
+    """Closed vs open loop over t ≥ settle_s (the sample at settle_s included): a spike on that sample and one
+    just before it make any other window start visible."""
+    from gustcli.artefacts import read_artefact
+    from gustcli.stages.generic import evaluate_file
+
+    n, k0 = 400, 100
+    t = np.arange(n) * 0.01
+    rng = np.random.default_rng(8)
+    ol, cl = rng.standard_normal(n), 0.5 * rng.standard_normal(n)
+    ol[k0 - 1], ol[k0] = 40.0, -25.0
+    f = tmp_path / "s.csv"
+    pd.DataFrame({"t": t, "y_a": cl, "y_a_ol": ol}).to_csv(f, index=False)
+    out = tmp_path / "m.parquet"
+    evaluate_file(f, out, settle_s=t[k0])
+    m = read_artefact(out).frame.set_index("metric")["value"]
+
+    def rms0(v):
+        return np.sqrt(np.mean((v - v.mean()) ** 2))
+
+    r_ol, r_cl = rms0(ol[k0:]), rms0(cl[k0:])
+    assert m["rms_reduction_pct"] == pytest.approx(100 * (1 - r_cl / r_ol), rel=1e-9)
+
+
+def test_mixsyn_term_norms_are_each_terms_peak_on_a_dense_grid():
+    """G(z) = 0.5/(z − 0.5), K = 0.8, constant weights W_S = 2, W_U = 3, W_T = 5 (Δt = 0.1 s): on z = e^{jθ}
+    S = 1/(1 + GK), T = GK/(1 + GK), KS = K S, so the three norms are 2 max|S|, 3·0.8 max|S| and 5 max|T|,
+    taken here on 200 001 points of [0, π]; each field must hold its own term (a swap fails), and the result is
+    a frozen record."""
+    import dataclasses
+    from types import SimpleNamespace
+
+    import control
+
+    from gustcli.evaluate.loops import mixsyn_term_norms
+
+    dt = 0.1
+    G = control.ss(control.tf([0.5], [1.0, -0.5], dt))
+    K = control.ss([], [], [], [[0.8]], dt)
+    w = {k: control.ss([], [], [], [[v]], dt) for k, v in (("WS", 2.0), ("WU", 3.0), ("WT", 5.0))}
+    res = SimpleNamespace(G=G, K=K, **w)
+    z = np.exp(1j * np.linspace(0.0, np.pi, 200_001))
+    L = 0.5 / (z - 0.5) * 0.8
+    S, T = 1 / (1 + L), L / (1 + L)
+    tn = mixsyn_term_norms(res)
+    assert tn.ws_s == pytest.approx(2.0 * np.abs(S).max(), rel=1e-6)
+    assert tn.wu_ks == pytest.approx(3.0 * 0.8 * np.abs(S).max(), rel=1e-6)
+    assert tn.wt_t == pytest.approx(5.0 * np.abs(T).max(), rel=1e-6)
+    hand = {"W_S": 2.0 * np.abs(S).max(), "W_U": 2.4 * np.abs(S).max(), "W_T": 5.0 * np.abs(T).max()}
+    assert tn.binding() == max(hand, key=hand.get) == "W_U"  # 3.27 against 2.73 and 2.22
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        tn.ws_s = 0.0
+
+
+def test_git_commit_reads_loose_packed_and_detached_heads(tmp_path):
+    """Git's on-disk layout (gitrepository-layout(5)): HEAD is ``ref: refs/heads/<b>`` or a bare sha; the ref is a
+    loose file ``refs/heads/<b>`` or a line ``<sha> refs/heads/<b>`` of ``packed-refs``.  A worktree's ``.git``
+    file (not a directory) and a missing ref give ''."""
+    from gustcli.stages.reporting import git_commit
+
+    sha1, sha2, sha3 = "a" * 40, "b" * 40, "c" * 40
+    loose = tmp_path / "loose"
+    (loose / ".git" / "refs" / "heads").mkdir(parents=True)
+    (loose / ".git" / "HEAD").write_text("ref: refs/heads/main\n")
+    (loose / ".git" / "refs" / "heads" / "main").write_text(sha1 + "\n")
+    (loose / "sub").mkdir()
+    assert git_commit(loose / "sub") == sha1
+    packed = tmp_path / "packed"
+    (packed / ".git").mkdir(parents=True)
+    (packed / ".git" / "HEAD").write_text("ref: refs/heads/dev\n")
+    (packed / ".git" / "packed-refs").write_text(f"# pack-refs with: peeled\n{sha3} refs/heads/devx\n"
+                                                 f"{sha2} refs/heads/dev\n")
+    assert git_commit(packed) == sha2
+    (packed / ".git" / "HEAD").write_text("ref: refs/heads/gone\n")
+    assert git_commit(packed) == ""
+    detached = tmp_path / "detached"
+    (detached / ".git").mkdir(parents=True)
+    (detached / ".git" / "HEAD").write_text(sha3 + "\n")
+    assert git_commit(detached) == sha3
