@@ -203,15 +203,29 @@ class ProcessExecutor:
 
 
 CONNECT_TIMEOUT_S = 10.0
+#: How long a run waits on a scheduler that has no worker left (all died or left) before it stops, exit 2.
+NO_WORKER_TIMEOUT_S = 30.0
+#: How often :meth:`DaskExecutor.wait_any` wakes up to ask the scheduler how many workers it has.
+POLL_S = 1.0
+
+
+def _env_seconds(var, default):
+    """``$var`` in seconds if set to a number in (0, 3600), else ``default``."""
+    try:
+        v = float(os.environ.get(var, ""))
+    except ValueError:
+        return default
+    return v if 0 < v < 3600 else default
 
 
 def _connect_timeout():
     """``$GUSTCLI_DASK_CONNECT_TIMEOUT`` seconds if set (and positive), else :data:`CONNECT_TIMEOUT_S`."""
-    try:
-        v = float(os.environ.get("GUSTCLI_DASK_CONNECT_TIMEOUT", ""))
-    except ValueError:
-        return CONNECT_TIMEOUT_S
-    return v if 0 < v < 3600 else CONNECT_TIMEOUT_S
+    return _env_seconds("GUSTCLI_DASK_CONNECT_TIMEOUT", CONNECT_TIMEOUT_S)
+
+
+def _no_worker_timeout():
+    """``$GUSTCLI_DASK_NO_WORKER_TIMEOUT`` seconds if set (and positive), else :data:`NO_WORKER_TIMEOUT_S`."""
+    return _env_seconds("GUSTCLI_DASK_NO_WORKER_TIMEOUT", NO_WORKER_TIMEOUT_S)
 
 
 def _connect(Client, address, timeout_s=None):
@@ -400,8 +414,12 @@ class DaskExecutor:
     outputs and the manifest that come back — so workers need no shared file system, only the same gustcli
     (checked on connecting and again by every task, because cache keys hash the code).  The key's lock is taken
     only while the client stores the result; if a concurrent run stored the same key meanwhile, its manifest is
-    reused (the bytes are the same: content addressing).  Tasks are retried once if a worker dies; a task that
-    still fails raises, so no instance goes silently missing.
+    reused (the bytes are the same: content addressing).
+
+    Failures: a task whose worker dies is rescheduled by the scheduler (up to its ``allowed-failures``, 3 by
+    default), but a task that raises is *not* retried (``retries=0``): a stage's error (bad input, exit 2) is
+    deterministic, so it fails at once, with the same one-line message as a serial run.  A scheduler left with no
+    worker for :func:`_no_worker_timeout` seconds stops the run (exit 2) instead of waiting for new workers forever.
     """
 
     name = "dask"
@@ -418,6 +436,7 @@ class DaskExecutor:
 
         self.jobs = jobs
         self.cluster = None
+        self.address = scheduler
         self._caches = {}
         self._scattered, self._scattered_bytes = OrderedDict(), 0
         if not verbose:  # worker and connection logs would break the one-line rule of errors
@@ -436,6 +455,7 @@ class DaskExecutor:
                                         dashboard_address=None, scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
                                         silence_logs=logging.WARNING if verbose else logging.CRITICAL)
             self.client = Client(self.cluster)
+            self.address = self.cluster.scheduler_address
 
     def _check_workers(self, scheduler):
         """Exit 2 unless the scheduler has a worker and every worker runs this client's gustcli."""
@@ -534,7 +554,7 @@ class DaskExecutor:
         remote = {k: v for k, v in task.items() if k != "cache_dir"}  # the worker has no business there
         key = f"gust-{task['uses']}-{task['key'][:12]}-{time.time_ns()}"
         return _RemoteTask(task, self.client.submit(compute_remote, remote, shipped, key=key, pure=False,
-                                                    retries=1))
+                                                    retries=0))
 
     def _finish(self, handle):
         """Store a finished task's outputs and manifest in the client's cache (under the key's lock)."""
@@ -558,11 +578,44 @@ class DaskExecutor:
             reused = _reusable(cache, task)
             return reused if reused is not None else _store(cache, man, blobs)
 
+    def _n_workers(self):
+        """How many workers the scheduler has now (0 if it cannot be asked within a few seconds)."""
+        try:
+            return len(self.client.nthreads(callback_timeout=5))
+        except Exception:  # noqa: BLE001 — an unreachable scheduler has no worker for us either
+            return 0
+
     def wait_any(self, handles):
+        """Wait for at least one handle to finish; store what finished and return those handles.
+
+        Wakes every :data:`POLL_S` seconds to ask the scheduler for its workers: with none for
+        :func:`_no_worker_timeout` seconds (every worker died or left, and none joined), it raises
+        :class:`~gustcli.errors.InputError` (exit 2) naming the scheduler.  Instances stored earlier stay in
+        the cache (each was written objects first, manifest last); the runner cancels the others.
+        """
         from distributed import wait
 
+        from ..errors import InputError
+
         by_future = {h.future: h for h in handles}
-        done, _ = wait(list(by_future), return_when="FIRST_COMPLETED")
+        limit, idle_since = _no_worker_timeout(), None
+        while True:
+            try:
+                done, _ = wait(list(by_future), timeout=POLL_S, return_when="FIRST_COMPLETED")
+            except TimeoutError:
+                done = ()
+            if done:
+                break
+            if self._n_workers():
+                idle_since = None
+                continue
+            now = time.monotonic()
+            idle_since = now if idle_since is None else idle_since
+            if now - idle_since >= limit:
+                raise InputError(f"the Dask scheduler {self.address!r} has had no worker for {limit:.0f} s (every "
+                                 f"worker died or left) with {len(by_future)} instance(s) unfinished; stopped the "
+                                 "run, finished instances are kept in the cache; expected a running `dask worker "
+                                 f"{self.address}` (or a longer GUSTCLI_DASK_NO_WORKER_TIMEOUT)", where="--scheduler")
         finished = []
         for fut in done:
             h = by_future[fut]

@@ -237,3 +237,81 @@ def test_worker_running_other_gustcli_code_is_refused(tmp_path):
     assert "--scheduler" in lines[0] and "Dask worker tcp://127.0.0.1:" in lines[0]
     assert "expected the same gustcli on every worker" in lines[0]
     assert not list(cache.glob("runs/*.json"))
+
+
+def _count_executions(log_text, uses):
+    """How many times a Dask worker ran a task of stage ``uses`` that raised, from its log: distributed logs
+    ``Compute Failed`` with the task's key (``gust-USES-...``) for every failed execution."""
+    return len(re.findall(rf"Compute Failed\s*\nKey:\s*gust-{re.escape(uses)}-", log_text))
+
+
+def test_bad_data_fails_once_without_retry(tmp_path):
+    """A stage's user error is deterministic: exit 2 with the serial run's line, the stage executed once."""
+    project = _project(tmp_path / "proj")
+    r = run_cli(project, "run", "--campaign", "badtable", cache=tmp_path / "serial", timeout=120)
+    assert r.returncode == 2, r.stderr
+    serial_line = r.stderr.strip()
+    with Cluster(tmp_path / "cluster", None, "audit", nworkers=1) as cl:
+        r = run_cli(project, "run", "--campaign", "badtable", "--executor", "dask", "--scheduler", cl.address,
+                    cache=tmp_path / "dask", env=ENV, timeout=120)
+        lines = [x for x in r.stderr.splitlines() if x.strip()]
+        assert r.returncode == 2 and lines == [serial_line], r.stderr
+        time.sleep(1.0)  # the worker's log line is written before the result is sent; allow for the file
+        worker_log = (cl.base / "worker.log").read_text(errors="replace")
+    assert _count_executions(worker_log, "toy.load") == 1, worker_log[-3000:]
+    assert not list(Path(tmp_path, "dask").glob("runs/*.json"))
+
+
+def _sleep_project(root, n=6, sleep_s=2.0):
+    project = _project(root)
+    rows = ", ".join(f"{{ freq_hz = {0.5 * (k + 1)} }}" for k in range(n))
+    (project / "pipelines" / "sleepy.toml").write_text(
+        '[campaign]\nname = "sleepy"\ntitle = "slow instances on Dask"\n\n'
+        f'[stages.source]\nuses = "toy.source"\nparams = {{ seed = 7, fs_hz = 200.0, n_samples = 400, noise = 0.05 }}\n'
+        f'foreach = [ {rows} ]\n\n'
+        f'[stages.slow]\nuses = "toy.sleep"\nparams = {{ sleep_s = {sleep_s} }}\ninputs = {{ signal = "source.signal" }}\n'
+        f'foreach = [ {rows} ]\n')
+    return project
+
+
+def test_cluster_whose_workers_all_die_stops_with_exit_2(tmp_path):
+    """Every worker killed mid-run: no hang; exit 2 naming the scheduler after the no-worker timeout; the
+    instances finished before are kept intact and a later run reuses them."""
+    n, sleep_s, limit = 6, 2.0, 3
+    project = _sleep_project(tmp_path / "proj", n, sleep_s)
+    cache = tmp_path / "cache"
+    with Cluster(tmp_path / "cluster", None, "audit", nworkers=1) as cl:
+        cmd = [sys.executable, "-m", "gustcli.cli", "--project", str(project), "--cache-dir", str(cache),
+               "run", "--campaign", "sleepy", "--executor", "dask", "--scheduler", cl.address]
+        env = {**os.environ, **ENV, "GUSTCLI_DASK_NO_WORKER_TIMEOUT": str(limit)}
+        proc = subprocess.Popen(cmd, cwd=project, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            deadline = time.time() + 60  # wait until a slow instance has been stored (sources are quick)
+            while time.time() < deadline and proc.poll() is None:
+                if any(m.get("uses") == "toy.sleep" for m in map(json.loads, (p.read_text() for p in
+                                                                            cache.glob("runs/*.json")))):
+                    break
+                time.sleep(0.1)
+            assert proc.poll() is None, proc.communicate()
+            worker, _ = cl.procs[1]
+            os.killpg(worker.pid, signal.SIGKILL)  # the `dask worker` command, its nanny and worker process
+            worker.wait(timeout=15)
+            killed_at = time.time()
+            _, err = proc.communicate(timeout=limit + 30)
+            took = time.time() - killed_at
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.communicate()
+    lines = [x for x in err.splitlines() if x.strip()]
+    assert proc.returncode == 2 and len(lines) == 1, err
+    assert cl.address in lines[0] and f"has had no worker for {limit} s" in lines[0] and "--scheduler" in lines[0]
+    assert limit <= took < limit + 20, took
+    # consistent cache: no temporary file; every manifest's objects present (a later run checks their hashes)
+    assert not list(cache.rglob("*.tmp"))
+    kept = _outputs(cache)
+    assert 0 < sum(k.startswith("slow") for k in kept) < n
+    r = run_cli(project, "run", "--campaign", "sleepy", cache=cache, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert f"reused {len(kept)}" in r.stderr and f"ran {2 * n - len(kept)} of {2 * n}" in r.stderr, r.stderr
+    assert not r.stderr.count("warning"), r.stderr
