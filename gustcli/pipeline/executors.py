@@ -440,7 +440,9 @@ class DaskExecutor:
         self._caches = {}
         self._scattered, self._scattered_bytes = OrderedDict(), 0
         if not verbose:  # worker and connection logs would break the one-line rule of errors
-            logging.getLogger("distributed").setLevel(logging.CRITICAL)
+            # the children too: dask's logging config gives some (distributed.client) their own level
+            for name in ["distributed", *(n for n in logging.root.manager.loggerDict if n.startswith("distributed."))]:
+                logging.getLogger(name).setLevel(logging.CRITICAL)
         if scheduler:
             self.client = _connect(Client, scheduler)
             try:
@@ -579,11 +581,13 @@ class DaskExecutor:
             return reused if reused is not None else _store(cache, man, blobs)
 
     def _n_workers(self):
-        """How many workers the scheduler has now (0 if it cannot be asked within a few seconds)."""
+        """How many workers the scheduler has now, and why there is none: ``(0, reason)`` if it cannot be
+        asked within a few seconds."""
         try:
-            return len(self.client.nthreads(callback_timeout=5))
-        except Exception:  # noqa: BLE001 — an unreachable scheduler has no worker for us either
-            return 0
+            n = len(self.client.nthreads(callback_timeout=5))
+        except Exception as exc:  # noqa: BLE001 — an unreachable scheduler has no worker for us either
+            return 0, f"the scheduler does not answer: {type(exc).__name__}"
+        return n, "every worker died or left"
 
     def wait_any(self, handles):
         """Wait for at least one handle to finish; store what finished and return those handles.
@@ -593,6 +597,8 @@ class DaskExecutor:
         :class:`~gustcli.errors.InputError` (exit 2) naming the scheduler.  Instances stored earlier stay in
         the cache (each was written objects first, manifest last); the runner cancels the others.
         """
+        from concurrent.futures import CancelledError
+
         from distributed import wait
 
         from ..errors import InputError
@@ -604,16 +610,23 @@ class DaskExecutor:
                 done, _ = wait(list(by_future), timeout=POLL_S, return_when="FIRST_COMPLETED")
             except TimeoutError:
                 done = ()
+            except CancelledError as exc:  # distributed's FuturesCancelledError: the client lost the scheduler
+                reasons = sorted({g.reason for g in getattr(exc, "error_groups", ())}) or ["cancelled"]
+                raise InputError(f"lost the Dask scheduler {self.address!r} ({', '.join(map(str, reasons))}) with "
+                                 f"{len(by_future)} instance(s) unfinished; stopped the run, finished instances are "
+                                 "kept in the cache; expected the scheduler to run until the build ends",
+                                 where="--scheduler") from None
             if done:
                 break
-            if self._n_workers():
+            n, why = self._n_workers()
+            if n:
                 idle_since = None
                 continue
             now = time.monotonic()
             idle_since = now if idle_since is None else idle_since
             if now - idle_since >= limit:
-                raise InputError(f"the Dask scheduler {self.address!r} has had no worker for {limit:.0f} s (every "
-                                 f"worker died or left) with {len(by_future)} instance(s) unfinished; stopped the "
+                raise InputError(f"the Dask scheduler {self.address!r} has had no worker for {limit:.0f} s ({why}) "
+                                 f"with {len(by_future)} instance(s) unfinished; stopped the "
                                  "run, finished instances are kept in the cache; expected a running `dask worker "
                                  f"{self.address}` (or a longer GUSTCLI_DASK_NO_WORKER_TIMEOUT)", where="--scheduler")
         finished = []

@@ -274,9 +274,11 @@ def _sleep_project(root, n=6, sleep_s=2.0):
     return project
 
 
-def test_cluster_whose_workers_all_die_stops_with_exit_2(tmp_path):
-    """Every worker killed mid-run: no hang; exit 2 naming the scheduler after the no-worker timeout; the
-    instances finished before are kept intact and a later run reuses them."""
+@pytest.mark.parametrize("victim", ["worker", "scheduler"])
+def test_cluster_killed_mid_run_stops_with_exit_2(tmp_path, victim):
+    """Every worker (or the scheduler) killed mid-run: no hang; exit 2 naming the scheduler, after the no-worker
+    timeout (at once for a lost scheduler); the instances finished before are kept intact and a later run reuses
+    them."""
     n, sleep_s, limit = 6, 2.0, 3
     project = _sleep_project(tmp_path / "proj", n, sleep_s)
     cache = tmp_path / "cache"
@@ -293,9 +295,10 @@ def test_cluster_whose_workers_all_die_stops_with_exit_2(tmp_path):
                     break
                 time.sleep(0.1)
             assert proc.poll() is None, proc.communicate()
-            worker, _ = cl.procs[1]
-            os.killpg(worker.pid, signal.SIGKILL)  # the `dask worker` command, its nanny and worker process
-            worker.wait(timeout=15)
+            # the `dask worker` command, its nanny and worker process; or the scheduler
+            victim_proc, _ = cl.procs[1 if victim == "worker" else 0]
+            os.killpg(victim_proc.pid, signal.SIGKILL)
+            victim_proc.wait(timeout=15)
             killed_at = time.time()
             _, err = proc.communicate(timeout=limit + 30)
             took = time.time() - killed_at
@@ -305,8 +308,13 @@ def test_cluster_whose_workers_all_die_stops_with_exit_2(tmp_path):
                 proc.communicate()
     lines = [x for x in err.splitlines() if x.strip()]
     assert proc.returncode == 2 and len(lines) == 1, err
-    assert cl.address in lines[0] and f"has had no worker for {limit} s" in lines[0] and "--scheduler" in lines[0]
-    assert limit <= took < limit + 20, took
+    assert cl.address in lines[0] and "--scheduler" in lines[0] and "finished instances are kept" in lines[0]
+    if victim == "worker":
+        assert f"has had no worker for {limit} s (every worker died or left)" in lines[0]
+        assert limit <= took < limit + 20, took
+    else:
+        assert "lost the Dask scheduler" in lines[0]
+        assert took < 20, took
     # consistent cache: no temporary file; every manifest's objects present (a later run checks their hashes)
     assert not list(cache.rglob("*.tmp"))
     kept = _outputs(cache)
