@@ -155,7 +155,9 @@ def _run_options(f):
     f = _cache_dir_option(f)
     f = click.option("--reduced", is_flag=True, help="Use the campaign's [reduced] configuration (fast; used by CI).")(f)
     f = click.option("--scheduler", metavar="ADDRESS", help="Dask scheduler address (with --executor dask); "
-                     "a LocalCluster of -j workers when omitted.")(f)
+                     "a LocalCluster of -j workers when omitted. Waits $GUSTCLI_DASK_CONNECT_TIMEOUT s (10) for a "
+                     "first worker and stops the run (exit 2) once the scheduler has had no worker for "
+                     "$GUSTCLI_DASK_NO_WORKER_TIMEOUT s (30).")(f)
     f = click.option("--executor", type=click.Choice(["serial", "process", "dask"]), default=None,
                      help="Where instances run [default: serial for -j 1, process pool otherwise].")(f)
     f = click.option("-j", "--jobs", type=click.IntRange(1, 256), default=1, show_default=True,
