@@ -560,11 +560,18 @@ class DaskExecutor:
 
     def _finish(self, handle):
         """Store a finished task's outputs and manifest in the client's cache (under the key's lock)."""
+        from distributed import KilledWorker
+
         from ..artefacts import sha256_bytes
         from ..stages.registry import get_stage
 
         task = handle.task
-        out = handle.future.result()  # re-raises the worker's error
+        try:
+            out = handle.future.result()  # re-raises the worker's error
+        except KilledWorker as exc:  # its worker died each time it ran, more often than allowed-failures
+            raise StageError(f"stage {task['instance_id']} ({task['uses']}) failed on Dask: its worker died each "
+                             "time it ran, more often than distributed.scheduler.allowed-failures allows (the stage "
+                             f"may crash its worker, e.g. out of memory): {exc}") from None
         handle.future = None  # the worker's copy can go
         man, blobs = out["manifest"], out["objects"]
         outputs = get_stage(task["uses"]).outputs
@@ -625,7 +632,7 @@ class DaskExecutor:
             now = time.monotonic()
             idle_since = now if idle_since is None else idle_since
             if now - idle_since >= limit:
-                raise InputError(f"the Dask scheduler {self.address!r} has had no worker for {limit:.0f} s ({why}) "
+                raise InputError(f"the Dask scheduler {self.address!r} has had no worker for {limit:g} s ({why}) "
                                  f"with {len(by_future)} instance(s) unfinished; stopped the "
                                  "run, finished instances are kept in the cache; expected a running `dask worker "
                                  f"{self.address}` (or a longer GUSTCLI_DASK_NO_WORKER_TIMEOUT)", where="--scheduler")
