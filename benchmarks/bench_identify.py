@@ -53,8 +53,6 @@ for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_v, "1")
 
 import argparse  # noqa: E402
-import resource  # noqa: E402
-import subprocess  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
@@ -65,6 +63,7 @@ import pandas as pd  # noqa: E402
 import scipy.linalg  # noqa: E402
 import scipy.signal  # noqa: E402
 
+from _procs import best_of  # noqa: E402  (benchmarks/ is sys.path[0] for a script)
 from gustcli.ident.api import identify_run  # noqa: E402
 from gustcli.ident.delay import shift_inputs  # noqa: E402
 from gustcli.ident.freqresp import freqresp_ss  # noqa: E402
@@ -158,19 +157,6 @@ assert mod.A.shape == (4, 4)
 """
 
 
-def _child_run(args):
-    """Wall time [s], CPU time of the child [s] (user + system) and exit code of one process."""
-    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    t0 = time.perf_counter()
-    r = subprocess.run(args, capture_output=True, text=True)
-    wall = time.perf_counter() - t0
-    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
-    if r.returncode != 0:
-        raise RuntimeError(f"{args[:4]} exited {r.returncode}: {r.stderr.strip()[-300:]}")
-    return wall, cpu
-
-
 def whole_process_times(csv, repeat=3):
     """Round-robin whole-process runs; returns ``{tool: (best wall [s], best CPU [s])}``."""
     tools = {
@@ -180,12 +166,7 @@ def whole_process_times(csv, repeat=3):
         "sippy-unipi N4SID, default 20 block rows": [sys.executable, "-c", _SIPPY_SCRIPT, str(csv), "default"],
         "sippy-unipi N4SID, 40 block rows": [sys.executable, "-c", _SIPPY_SCRIPT, str(csv), "40"],
     }
-    best = {k: (np.inf, np.inf) for k in tools}
-    for _ in range(repeat):
-        for k, args in tools.items():
-            w, c = _child_run(args)
-            best[k] = (min(best[k][0], w), min(best[k][1], c))
-    return best
+    return {k: (w, c) for k, (w, c, _) in best_of(tools, repeat, check=True).items()}
 
 
 def main(argv=None):

@@ -39,14 +39,13 @@ for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_v, "1")
 
 import argparse  # noqa: E402
-import resource  # noqa: E402
-import subprocess  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
+from _procs import best_of  # noqa: E402  (benchmarks/ is sys.path[0] for a script)
 
 __all__ = ["RECORDS", "main"]
 
@@ -91,27 +90,6 @@ def _peer_nfoursid(ue, ye, n, f):
     nf.subspace_identification()
     ss = nf.system_identification(rank=n)[0]
     return ss.a, ss.b, ss.c, ss.d
-
-
-def _run_child(args):
-    """(wall [s], CPU of the child [s], exit code) of one process."""
-    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    t0 = time.perf_counter()
-    r = subprocess.run(args, capture_output=True, text=True)
-    wall = time.perf_counter() - t0
-    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return wall, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime), r.returncode
-
-
-def _best_of(tools, repeat):
-    """Round-robin runs of ``{name: argv}``; ``{name: (best wall, best CPU, worst exit code)}``."""
-    best = {k: (np.inf, np.inf, 0) for k in tools}
-    for _ in range(repeat):
-        for k, args in tools.items():
-            w, c, rc = _run_child(args)
-            b = best[k]
-            best[k] = (min(b[0], w), min(b[1], c), max(b[2], rc))
-    return best
 
 
 def run_record(name, n, times=True, proc_repeat=3):
@@ -168,7 +146,7 @@ def run_record(name, n, times=True, proc_repeat=3):
                     f"d = pd.read_csv({str(DATA / (name + '.csv'))!r}).to_numpy()[:, 1:]; "
                     f"u, y = d[:{start}, :{m}], d[:{start}, {m}:]; "
                     f"si(y.T, u.T, 'N4SID', SS_fixed_order={n}, SS_f={f}, SS_p={f}, centering='MeanVal')")
-            proc = _best_of({"gustcli": [sys.executable, "-m", "gustcli.cli", "-q", "identify",
+            proc = best_of({"gustcli": [sys.executable, "-m", "gustcli.cli", "-q", "identify",
                                          str(DATA / f"{name}.csv"), "--order", str(n), "--holdout", str(HOLDOUT),
                                          "-o", str(out)],
                              "sippy N4SID": [sys.executable, "-c", code]}, proc_repeat)

@@ -1,0 +1,33 @@
+"""Whole-process timing shared by the identification benchmarks: fresh interpreters, round robin, best of N."""
+
+import resource
+import subprocess
+import time
+
+__all__ = ["run_child", "best_of"]
+
+
+def run_child(args):
+    """Run one process; return (wall [s], CPU of the child [s] (user + system), exit code, stderr)."""
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    r = subprocess.run(args, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime), r.returncode, r.stderr
+
+
+def best_of(tools, repeat, *, check=False):
+    """Round-robin runs of ``{name: argv}``; ``{name: (best wall, best CPU, worst exit code)}``.
+
+    With ``check``, a failing process raises RuntimeError with the tail of its stderr.
+    """
+    best = {k: (float("inf"), float("inf"), 0) for k in tools}
+    for _ in range(repeat):
+        for k, args in tools.items():
+            w, c, rc, err = run_child(args)
+            if check and rc != 0:
+                raise RuntimeError(f"{args[:4]} exited {rc}: {err.strip()[-300:]}")
+            b = best[k]
+            best[k] = (min(b[0], w), min(b[1], c), max(b[2], rc))
+    return best
