@@ -41,6 +41,7 @@ __all__ = [
     "sha256_bytes",
     "sha256_file",
     "read_timeseries",
+    "read_plain_csv",
     "TimeSeriesData",
     "timeseries_from_frame",
 ]
@@ -596,6 +597,59 @@ def _refuse_booleans(col, name, path, header_off):
             row = int(np.flatnonzero(bad)[0])
             raise InputError(f"value {vals[row]!r} is a boolean; expected a number", path=path,
                              where=f"row {row + header_off}, column {name!r}")
+
+
+def read_plain_csv(path, dt_tolerance=1e-6):
+    """TimeSeriesData of a plain numeric CSV (one run, no quotes, no operating-point columns), or None.
+
+    The fast path of ``gustcli identify``: ``numpy.loadtxt`` instead of pandas (whose import costs ~0.6 s).
+    Anything it does not accept verbatim -- and every error -- is left to :func:`read_timeseries`, which
+    gives the same data or the one-line error, so a caller tries this first and falls back.
+    """
+    path = Path(path)
+    try:
+        if path.suffix.lower() != ".csv" or not path.is_file() or path.stat().st_size > 2 << 30:
+            return None
+        with open(path, "rb") as fh:
+            first = fh.readline()
+        if b'"' in first or b"'" in first:
+            return None
+        columns = _csv_header(path)
+        u_cols, y_cols, op_cols = _check_columns(columns, path)
+    except (OSError, InputError):
+        return None
+    if op_cols or "run" in columns or not (isinstance(dt_tolerance, (int, float)) and 0 <= dt_tolerance < 0.5):
+        return None
+    import warnings
+
+    import numpy as np
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            vals = np.loadtxt(path, delimiter=",", skiprows=1, dtype=float, ndmin=2, comments=None,
+                              encoding="utf-8-sig")
+    except (ValueError, UnicodeDecodeError, OSError):
+        return None
+    if vals.ndim != 2 or vals.shape[1] != len(columns) or vals.shape[0] < 2 or not np.all(np.isfinite(vals)):
+        return None
+    col = {c: vals[:, i] for i, c in enumerate(columns)}
+    t = col["t"]
+    d = np.diff(t)
+    if np.any(d <= 0):
+        return None
+    from .ident.api import _median
+
+    med = _median(d)
+    if np.any(np.abs(d - med) > dt_tolerance * med):
+        return None
+    if any(np.ptp(col[c]) == 0 for c in u_cols):
+        return None
+    T = t.size
+    return TimeSeriesData(path=str(path), t=np.ascontiguousarray(t), u=np.column_stack([col[c] for c in u_cols]),
+                          y=np.column_stack([col[c] for c in y_cols]), inputs=[c[2:] for c in u_cols],
+                          outputs=[c[2:] for c in y_cols], runs=["0"], run_slices=[slice(0, T)], op_names=[],
+                          op_values=np.zeros((1, 0)), dt=float((t[-1] - t[0]) / (T - 1)))
 
 
 def timeseries_from_frame(frame, *, source, header_rows=1, min_samples=2, dt_tolerance=1e-6):

@@ -42,61 +42,13 @@ def read_data(path, *, dt_tolerance=1e-6):
     accepts a file that ``read_timeseries`` refuses; it exists because
     importing pandas costs more than identifying a 20 000-sample record.
     """
-    data = _read_plain_csv(Path(path), dt_tolerance)
+    from ..artefacts import read_plain_csv, read_timeseries
+
+    data = read_plain_csv(Path(path), dt_tolerance)
     if data is not None:
         return data
-    from ..artefacts import read_timeseries
 
     return read_timeseries(path, dt_tolerance=dt_tolerance)
-
-
-def _read_plain_csv(path, dt_tolerance):
-    """TimeSeriesData of a plain numeric CSV (one run), or None to defer to ``read_timeseries``."""
-    from ..artefacts import TimeSeriesData, _check_columns, _csv_header
-
-    try:
-        if path.suffix.lower() != ".csv" or not path.is_file() or path.stat().st_size > 2 << 30:
-            return None
-        with open(path, "rb") as fh:
-            first = fh.readline()
-        if b'"' in first or b"'" in first:
-            return None
-        columns = _csv_header(path)
-        u_cols, y_cols, op_cols = _check_columns(columns, path)
-    except (OSError, InputError):
-        return None
-    if op_cols or "run" in columns or not (isinstance(dt_tolerance, (int, float)) and 0 <= dt_tolerance < 0.5):
-        return None
-    import warnings
-
-    import numpy as np
-
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            vals = np.loadtxt(path, delimiter=",", skiprows=1, dtype=float, ndmin=2, comments=None,
-                              encoding="utf-8-sig")
-    except (ValueError, UnicodeDecodeError, OSError):
-        return None
-    if vals.ndim != 2 or vals.shape[1] != len(columns) or vals.shape[0] < 2 or not np.all(np.isfinite(vals)):
-        return None
-    col = {c: vals[:, i] for i, c in enumerate(columns)}
-    t = col["t"]
-    d = np.diff(t)
-    if np.any(d <= 0):
-        return None
-    from ..ident.api import _median
-
-    med = _median(d)
-    if np.any(np.abs(d - med) > dt_tolerance * med):
-        return None
-    if any(np.ptp(col[c]) == 0 for c in u_cols):
-        return None
-    T = t.size
-    return TimeSeriesData(path=str(path), t=np.ascontiguousarray(t), u=np.column_stack([col[c] for c in u_cols]),
-                          y=np.column_stack([col[c] for c in y_cols]), inputs=[c[2:] for c in u_cols],
-                          outputs=[c[2:] for c in y_cols], runs=["0"], run_slices=[slice(0, T)], op_names=[],
-                          op_values=np.zeros((1, 0)), dt=float((t[-1] - t[0]) / (T - 1)))
 
 
 def _identify_all(data, order, max_delay, holdout, pem, max_order=10, delays=None, progress=None,

@@ -148,8 +148,8 @@ def test_modal_compare_fit_equals_compare_fit_in_state_space():
 
 
 def test_csv_fast_path_equals_the_pandas_reader(tmp_path):
-    from gustcli.artefacts import read_timeseries
-    from gustcli.stages.identify import _read_plain_csv, read_data
+    from gustcli.artefacts import read_plain_csv, read_timeseries
+    from gustcli.stages.identify import read_data
 
     rng = np.random.default_rng(3)
     t = np.arange(500) * 1e-3
@@ -157,7 +157,7 @@ def test_csv_fast_path_equals_the_pandas_reader(tmp_path):
     rows = "\n".join(f"{float(ti)!r},{float(a)!r},{float(b)!r}" for ti, a, b in cols)
     p = tmp_path / "plain.csv"
     p.write_text("t,u_a,y_b\n" + rows + "\n")
-    fast, ref = _read_plain_csv(p, 1e-6), read_timeseries(p)
+    fast, ref = read_plain_csv(p, 1e-6), read_timeseries(p)
     assert fast is not None
     for k in ("t", "u", "y"):
         assert np.array_equal(getattr(fast, k), getattr(ref, k))
@@ -168,7 +168,7 @@ def test_csv_fast_path_equals_the_pandas_reader(tmp_path):
                        "bool": "t,u_a,y_b\n0,True,1\n1,2,3\n"}.items():
         q = tmp_path / f"{name}.csv"
         q.write_text(text)
-        assert _read_plain_csv(q, 1e-6) is None, name
+        assert read_plain_csv(q, 1e-6) is None, name
     assert read_data(tmp_path / "run.csv").runs == ["A"]
 
 
