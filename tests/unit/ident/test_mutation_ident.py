@@ -1,0 +1,137 @@
+"""Tests written against surviving mutants of gustcli/ident (issue 15, mutation sample seed 15).
+
+Each test asserts a documented behaviour with an expected value from an independent source (a hand
+derivation, numpy least squares on explicitly built regressors, scipy.signal); the comment above each
+test names the mutation it was written against.
+"""
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from scipy.signal import dlsim
+
+from gustcli.errors import InputError
+from gustcli.ident.validate import compare_fit, fir_ceiling, modal_compare_fit, pole_report
+
+
+def _fit(y, yh):
+    """NRMSE fit [%] per output, 100 (1 - ||y - yh|| / ||y - mean y||), written out."""
+    y, yh = np.atleast_2d(np.asarray(y, float).T).T, np.atleast_2d(np.asarray(yh, float).T).T
+    return 100.0 * (1.0 - np.linalg.norm(y - yh, axis=0) / np.linalg.norm(y - y.mean(axis=0), axis=0))
+
+
+# validate.py compare_fit: ``0 <= start < T - 1`` (mutants ``<=`` and ``T - 2``)
+def test_compare_fit_accepts_two_validation_samples_and_refuses_one():
+    T = 7
+    u = np.array([[0.3], [-1.0], [2.0], [0.5], [1.5], [-0.7], [0.9]])
+    y = 2.0 * u + np.array([[0.1], [0.0], [-0.2], [0.3], [0.05], [-0.1], [0.4]])
+    A, B, C, D = np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.array([[2.0]])
+    fit, fit0, x0 = compare_fit(A, B, C, D, [0], [0.0], [0.0], u, y, T - 2)  # samples 5 and 6
+    assert x0.shape == (0,)
+    assert_allclose(fit, _fit(y[5:], 2.0 * u[5:]), rtol=1e-12)
+    assert_allclose(fit0, fit, rtol=1e-12)
+    with pytest.raises(InputError, match="start"):
+        compare_fit(A, B, C, D, [0], [0.0], [0.0], u, y, T - 1)
+
+
+# validate.py pole_report: ``stable = all(|lam| < 1)`` (mutant ``< 2``)
+def test_pole_report_of_a_pole_between_one_and_two_is_unstable():
+    dt = 0.01
+    r = pole_report(np.diag([0.5, 1.5]), dt, 100)
+    assert r["stable"] is False
+    assert r["max_pole"] == pytest.approx(1.5)
+    assert r["slow_poles"] == 0  # tau(0.5) = -dt / ln 0.5 = 0.0144 s < half the record, 0.5 s
+    assert r["tau_max_s"] == np.inf  # the docstring: inf if unstable
+    r = pole_report(np.diag([0.5, 0.999]), dt, 100)
+    assert r["stable"] is True and r["slow_poles"] == 1
+    assert r["tau_max_s"] == pytest.approx(-dt / np.log(0.999), rel=1e-12)
+
+
+# validate.py _lagged: ``X[idx < 0] = 0.0`` -- zeros before the record (mutant 1.0); the FIR ceiling's
+# short-estimation branch (start < FIR length), checked against explicit regressors and numpy lstsq
+def test_fir_ceiling_with_lags_before_the_record_is_explicit_least_squares():
+    rng = np.random.default_rng(3)
+    T, L, start = 80, 12, 4
+    u = 1.5 + rng.standard_normal((T, 1))  # a non-zero mean: padding with the mean and with 0 differ
+    h = 0.8 ** np.arange(6)
+    y = np.convolve(u[:, 0] - 1.5, h)[:T, None] + 0.3 * rng.standard_normal((T, 1))
+    ceil, length = fir_ceiling(u, y, start, length=L, arx_orders=())
+    assert length == L
+    uc = u[:, 0] - u[:, 0].mean()
+    rows = np.arange(start, T)
+    X = np.array([[uc[k - l] if k - l >= 0 else 0.0 for l in range(L)] + [1.0] for k in rows])
+    th = np.linalg.lstsq(X, y[start:, 0], rcond=None)[0]
+    assert_allclose(ceil, _fit(y[start:], X @ th), rtol=1e-7)
+
+
+# validate.py modal_compare_fit: outputs weighted by 1/std in the x0 least squares (mutant: by std); the
+# reference is the weighted least squares written out on the real realisation, free response C A^k x0
+def test_modal_compare_fit_weights_each_output_by_its_inverse_std():
+    from gustcli.ident.pem import modal_from_ss, modal_to_ss
+
+    rng = np.random.default_rng(5)
+    A = np.array([[0.9, 0.2], [-0.2, 0.9]])
+    B = np.array([[1.0], [0.5]])
+    C = np.array([[1.0, 0.0], [0.0, 100.0]])  # output 2 is ~100x larger
+    D = np.zeros((2, 1))
+    T, start = 300, 200
+    u = rng.standard_normal((T, 1))
+    x0 = np.array([3.0, -2.0])
+    _, y, _ = dlsim((A, B, C, D, 1.0), u, x0=x0)
+    y = y + np.array([0.5, 20.0]) * rng.standard_normal((T, 2))  # noise: the weighting now matters
+    mod = modal_from_ss(A, B, C, D, u, y, feedthrough=False, stabilise=False)
+    Am, Bm, Cm, Dm, _ = modal_to_ss(mod)
+    yv = y[start:] - mod.off
+    _, y0, _ = dlsim((Am, Bm, Cm, Dm, 1.0), u[start:], x0=np.zeros(2))
+    O = np.stack([Cm @ np.linalg.matrix_power(Am, k) for k in range(T - start)])  # (Nv, p, n)
+    w = 1.0 / yv.std(axis=0)
+    xh = np.linalg.lstsq((O * w[None, :, None]).reshape(-1, 2), ((yv - y0) * w).reshape(-1), rcond=None)[0]
+    ref = _fit(yv, y0 + O @ xh)
+    assert_allclose(modal_compare_fit(mod, u, y, start), ref, rtol=1e-9)
+    # and the unweighted / std-weighted estimates give a measurably different first-output fit
+    xs = np.linalg.lstsq((O / w[None, :, None]).reshape(-1, 2), ((yv - y0) / w).reshape(-1), rcond=None)[0]
+    assert abs(_fit(yv, y0 + O @ xs)[0] - ref[0]) > 0.1
+
+
+# sindy.py fit_sindy: thresholds must be non-empty, finite and >= 0 (mutant: ``and`` -- only all three at once)
+@pytest.mark.parametrize("thresholds", [[], [0.1, np.nan], [0.1, -0.01]])
+def test_sindy_threshold_sweep_refuses_empty_nonfinite_or_negative(thresholds):
+    from gustcli.ident.sindy import fit_sindy
+
+    t = np.arange(200) * 1e-3
+    a = np.sin(2 * np.pi * 3 * t)
+    with pytest.raises(InputError, match="thresholds"):
+        fit_sindy(t, {"a": a}, 2.0 * a, ["a", "1"], derivative=False, thresholds=thresholds)
+
+
+def _noise_free(A, B, C, D, T=400, seed=2):
+    u = np.random.default_rng(seed).standard_normal((T, B.shape[1]))
+    _, y, _ = dlsim((A, B, C, D, 1.0), u)
+    return u, np.atleast_2d(y.T).T
+
+
+# subspace.py state_regression_fit defaults ``feedthrough=True`` (mutant False): a direct term is fitted
+# unless asked otherwise; noise-free data of a known D give it back
+def test_state_regression_fits_the_feedthrough_by_default():
+    from gustcli.ident.subspace import state_regression_fit
+
+    A, B, C, D = np.array([[0.8, 0.3], [-0.3, 0.8]]), np.array([[1.0], [0.4]]), np.array([[1.0, -0.5]]), \
+        np.array([[0.7]])
+    u, y = _noise_free(A, B, C, D)
+    mod = state_regression_fit(u, y, 2, 6)
+    assert_allclose(mod.D, D, atol=1e-8)
+    assert_allclose(np.sort_complex(np.linalg.eigvals(A)), np.sort_complex(np.r_[mod.lam, mod.lam.conj()]),
+                    atol=1e-8)
+
+
+# subspace.py state_regression_fit default ``stabilise=True`` (mutant False): an unstable pole is reflected,
+# lam -> lam / |lam|^2 (pem.modal_from_ac, times 1 - 1e-6)
+def test_state_regression_reflects_an_unstable_pole_by_default():
+    from gustcli.ident.subspace import state_regression_fit
+
+    A, B, C, D = np.diag([1.02, 0.6]), np.array([[1.0], [1.0]]), np.array([[1.0, 1.0]]), np.zeros((1, 1))
+    u, y = _noise_free(A, B, C, D, T=300)
+    lam = np.sort(state_regression_fit(u, y, 2, 6, feedthrough=False).lam.real)
+    assert_allclose(lam, [0.6, (1 - 1e-6) / 1.02], rtol=1e-7)
+    lam_raw = np.sort(state_regression_fit(u, y, 2, 6, feedthrough=False, stabilise=False).lam.real)
+    assert_allclose(lam_raw, [0.6, 1.02], rtol=1e-7)
