@@ -135,3 +135,73 @@ def test_state_regression_reflects_an_unstable_pole_by_default():
     assert_allclose(lam, [0.6, (1 - 1e-6) / 1.02], rtol=1e-7)
     lam_raw = np.sort(state_regression_fit(u, y, 2, 6, feedthrough=False, stabilise=False).lam.real)
     assert_allclose(lam_raw, [0.6, 1.02], rtol=1e-7)
+
+
+# delay.py estimate_delays defaults ``na = nb = 10`` (mutants 11): the likelihood-ratio statistics of the
+# documented test, N sum_i ln(RSS_i(k) / RSS_i(0)) for dropping lags 0..k-1, recomputed with explicit ARX
+# regressors (y lags 1..na, u lags 0..max_delay+nb, rows from max(max_delay+nb, na)) and numpy lstsq
+def test_delay_statistics_are_the_documented_arx_likelihood_ratios():
+    from gustcli.ident.delay import estimate_delays
+
+    rng = np.random.default_rng(11)
+    T, max_delay, na, nb = 600, 3, 10, 10
+    u = rng.standard_normal(T)
+    y = np.zeros(T)
+    for k in range(T):  # y[k] = 0.7 y[k-1] + u[k-2] + noise: nk = 2
+        y[k] = (0.7 * y[k - 1] if k >= 1 else 0.0) + (u[k - 2] if k >= 2 else 0.0)
+    y = y + 0.2 * rng.standard_normal(T)
+    nk, stat = estimate_delays(u, y, max_delay, return_stat=True)
+    assert nk.tolist() == [2]
+    us, ys = (u - u.mean()) / u.std(), (y - y.mean()) / y.std()
+    L = max_delay + nb
+    k0 = max(L, na)
+    rows = np.arange(k0, T)
+    Y = np.array([ys[rows - i] for i in range(1, na + 1)]).T
+    U = np.array([us[rows - l] for l in range(L + 1)]).T
+
+    def rss(Phi):
+        r = ys[rows] - Phi @ np.linalg.lstsq(Phi, ys[rows], rcond=None)[0]
+        return float(r @ r)
+
+    full = rss(np.hstack([Y, U]))
+    ref = [rows.size * np.log(rss(np.hstack([Y, U[:, k:]])) / full) for k in (1, 2, 3)]
+    assert_allclose(stat[0, :3], ref, rtol=1e-6)
+    assert np.all(stat[0, 3:] == 0.0)  # zero past the first significant k
+
+
+# delay.py: ``max_delay`` must be a non-negative int (mutant ``and``: only a negative non-integer refused)
+@pytest.mark.parametrize("max_delay", [-1, 2.5])
+def test_delay_scan_refuses_negative_or_fractional_max_delay(max_delay):
+    from gustcli.ident.delay import estimate_delays
+
+    rng = np.random.default_rng(0)
+    with pytest.raises(InputError, match="max_delay"):
+        estimate_delays(rng.standard_normal(500), rng.standard_normal(500), max_delay)
+
+
+# delay.py chi2_isf: Newton's method on log Q (``dlq`` used while Q > 0; mutant ``Q > 1``: never, which
+# leaves bisection).  Quadratic convergence from the Wilson-Hilferty start needs few evaluations of Q;
+# the value itself is scipy's (also tested in test_fast_paths)
+def test_chi2_isf_converges_by_newton_in_a_few_evaluations(monkeypatch):
+    import scipy.special
+
+    import gustcli.ident.delay as delay
+
+    calls = []
+    gq = delay._gammaq
+    monkeypatch.setattr(delay, "_gammaq", lambda a, x: calls.append(x) or gq(a, x))
+    for dof in (1, 3, 30, 150):
+        for alpha in (1e-10, 1e-4, 0.5):
+            calls.clear()
+            assert delay.chi2_isf(alpha, dof) == pytest.approx(scipy.special.chdtri(dof, alpha), rel=1e-11)
+            assert len(calls) <= 8, (dof, alpha, len(calls))
+
+
+# freqresp.py freqresp_modelset: an empty set has no responses (mutant: one all-empty response)
+def test_freqresp_of_an_empty_model_set_has_no_models():
+    from gustcli.ident.freqresp import freqresp_modelset
+
+    f = np.array([1.0, 2.0, 5.0])
+    G = freqresp_modelset(np.zeros((0, 2, 2)), np.zeros((0, 2, 1)), np.zeros((0, 1, 2)), np.zeros((0, 1, 1)),
+                          0.01, f)
+    assert G.shape[:2] == (0, f.size)
