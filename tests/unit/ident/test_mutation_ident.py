@@ -205,3 +205,89 @@ def test_freqresp_of_an_empty_model_set_has_no_models():
     G = freqresp_modelset(np.zeros((0, 2, 2)), np.zeros((0, 2, 1)), np.zeros((0, 1, 2)), np.zeros((0, 1, 1)),
                           0.01, f)
     assert G.shape[:2] == (0, f.size)
+
+
+def _unstable_plant():
+    # open-loop unstable pole 1.005 (as tests/func/test_identify_cli.py), 1 000 samples, 1 % noise
+    A, B, C = np.diag([1.005, 0.7]), np.array([[0.1], [1.0]]), np.array([[1.0, 1.0]])
+    rng = np.random.default_rng(21)
+    u = np.repeat(rng.choice([-1.0, 1.0], size=(334, 1)), 3, axis=0)[:1000]
+    _, y, _ = dlsim((A, B, C, np.zeros((1, 1)), 1.0), np.r_[[[0.0]], u[:-1]])
+    return np.arange(1000) * 1e-3, u, y + 0.01 * y.std() * rng.standard_normal(y.shape)
+
+
+# api.py: with allow_unstable the best-fitting unstable candidate is compared with the stable one (mutant:
+# the first unstable candidate, ``max`` keyed on the stability flag) and the unstable candidate comes from
+# the subspace fit with its poles kept (``stabilise=False``).  The truth: pole 1.005 (|pole| of the plant)
+def test_allow_unstable_keeps_the_plants_unstable_pole_from_the_best_candidate():
+    from gustcli.ident.api import identify_run
+
+    t, u, y = _unstable_plant()
+    r = identify_run(t, u, y, order=2, init="best", allow_unstable=True)
+    assert r.info["stable"] is False
+    assert abs(r.info["max_pole"] - 1.005) < 1e-3
+    assert r.fit[0] > 90.0
+
+
+# api.py simulate_model: ``start`` may be any sample of the record, ``0 <= start < T`` (mutant: ``< m``);
+# the reference is scipy's dlsim of the delay-shifted deviations from ``x0``
+def test_simulate_model_from_a_later_start_is_dlsim_from_x0():
+    from gustcli.ident.api import IdentifiedModel, simulate_model
+
+    A = np.array([[0.5, 0.1], [0.0, 0.3]])
+    B = np.array([[1.0, 0.0], [0.5, 1.0]])
+    C = np.array([[1.0, 2.0]])
+    D = np.zeros((1, 2))
+    mod = IdentifiedModel(A=A, B=B, C=C, D=D, dt=0.1, delay=np.array([1, 2]), u_mean=np.array([0.5, -1.0]),
+                          y_mean=np.array([3.0]), fit=np.array([100.0]), order=2, singular_values=np.ones(2),
+                          x0=np.zeros(2))
+    rng = np.random.default_rng(8)
+    u = rng.standard_normal((20, 2))
+    x0 = np.array([1.0, -2.0])
+    start = 5
+    ud = np.zeros_like(u)
+    ud[1:, 0] = u[:-1, 0] - 0.5
+    ud[2:, 1] = u[:-2, 1] + 1.0
+    _, ref, _ = dlsim((A, B, C, D, 0.1), ud[start:], x0=x0)
+    assert_allclose(simulate_model(mod, u, x0=x0, start=start), ref + 3.0, rtol=1e-10, atol=1e-12)
+    with pytest.raises(InputError, match="start"):
+        simulate_model(mod, u, start=20)
+
+
+# api.py _identify: means and scales from the estimation part with init="best" (mutant: a scale <= 1
+# replaced by the whole record's).  A change of the input's unit by a power of two is exact in binary
+# floating point, so the normalised data, and everything fitted from them, are the same bits
+def test_identification_is_exactly_invariant_to_a_power_of_two_input_unit():
+    from gustcli.ident.api import identify_run
+
+    A, B, C = np.array([[0.9, 0.2], [-0.2, 0.9]]), np.array([[1.0], [0.5]]), np.array([[1.0, 0.0]])
+    rng = np.random.default_rng(4)
+    T = 600
+    u = 0.5 * np.repeat(rng.choice([-1.0, 1.0], size=(T // 3, 1)), 3, axis=0)
+    u[int(0.7 * T):] *= 3.0  # the held-out part differs: whole-record and estimation-part std differ
+    _, y, _ = dlsim((A, B, C, np.zeros((1, 1)), 1.0), np.r_[[[0.0]], u[:-1]])
+    y = y + 0.05 * rng.standard_normal(y.shape)
+    t = np.arange(T) * 1e-2
+    r1 = identify_run(t, u, y, order=2, init="best")
+    r4 = identify_run(t, 4.0 * u, y, order=2, init="best")
+    assert np.array_equal(r1.B, 4.0 * r4.B) and np.array_equal(r1.A, r4.A) and np.array_equal(r1.fit, r4.fit)
+    assert_allclose(r1.u_mean, r4.u_mean / 4.0, rtol=0, atol=0)
+
+
+# api.py _refine_delays: a one-sample move is made only if it lowers the criterion by more than a relative
+# 1e-9 (mutant: also when it is equal).  An input with no effect: every shift gives the same criterion
+def test_delay_refinement_does_not_move_an_input_whose_shift_changes_nothing():
+    from gustcli.ident.api import _refine_delays
+    from gustcli.ident.pem import modal_from_ss
+
+    A, B, C = np.array([[0.8]]), np.array([[1.0, 0.0]]), np.array([[1.0]])
+    rng = np.random.default_rng(2)
+    T = 400
+    us = np.c_[rng.standard_normal(T), np.zeros(T)]  # input 1 is identically zero
+    ud = np.zeros_like(us)
+    ud[2:, 0] = us[:-2, 0]  # d = 2
+    _, ys, _ = dlsim((A, B, C, np.zeros((1, 2)), 1.0), ud)
+    ys = ys + 0.05 * rng.standard_normal((T, 1))
+    mod = modal_from_ss(A, B, C, np.zeros((1, 2)), ud, ys, feedthrough=False)
+    nk, changed = _refine_delays(mod, us, ys, 4, T, np.array([3, 3]), "no", 6)  # nk = d + 1 (strictly proper)
+    assert nk.tolist() == [3, 3] and changed is False
