@@ -291,3 +291,26 @@ def test_delay_refinement_does_not_move_an_input_whose_shift_changes_nothing():
     mod = modal_from_ss(A, B, C, np.zeros((1, 2)), ud, ys, feedthrough=False)
     nk, changed = _refine_delays(mod, us, ys, 4, T, np.array([3, 3]), "no", 6)  # nk = d + 1 (strictly proper)
     assert nk.tolist() == [3, 3] and changed is False
+
+
+# recursion.py all_pole: the block recursion is kept only if its residual ``a * x - w`` is at most
+# 1e-10 max|w| (the docstring), with a floor of 1e-300 on max|w| for w = 0 (mutant: floor 2e-300, which
+# doubles the accepted residual for max|w| = 1e-300).  80 roots up to 0.58: the block recursion's residual
+# here is ~1.7e-10 max|w| (measured), inside the factor-2 band, so only the sample recursion meets the bound
+def test_all_pole_meets_the_residual_bound_for_an_input_at_1e_300():
+    from scipy.signal import lfilter
+
+    from gustcli.ident.recursion import all_pole
+
+    g = np.random.default_rng(1)
+    na, T = 80, 1000
+    roots = g.uniform(0.3, 0.58, na // 2) * np.exp(1j * g.uniform(0.05, 3, na // 2))
+    a = np.poly(np.r_[roots, roots.conj()]).real
+    w = g.normal(size=3000)[:T]
+    i = int(np.argmax(np.abs(w)))
+    w = w / abs(w[i]) * 1e-300
+    w[i] = np.sign(w[i]) * 1e-300  # max|w| = 1e-300 exactly: the floor and the documented bound coincide
+    x = all_pole(a, w)
+    assert np.max(np.abs(np.convolve(x, a)[:T] - w)) <= 1e-10 * 1e-300
+    ref = lfilter([1.0], a, w)
+    assert_allclose(x, ref, rtol=0, atol=1e-7 * np.max(np.abs(ref)))
