@@ -314,3 +314,32 @@ def test_all_pole_meets_the_residual_bound_for_an_input_at_1e_300():
     assert np.max(np.abs(np.convolve(x, a)[:T] - w)) <= 1e-10 * 1e-300
     ref = lfilter([1.0], a, w)
     assert_allclose(x, ref, rtol=0, atol=1e-7 * np.max(np.abs(ref)))
+
+
+# api.py: the auto-order tolerance is 1 point unless ``diagnostics`` (then a tenth of the gap to the noise
+# ceiling, clipped to [0.05, 1]); mutant ``diagnostics or n_est < N``: the ceiling rule always.  The
+# documented selection rule is applied by hand to the reported scores and ceiling
+def test_auto_order_tolerance_is_one_point_without_diagnostics():
+    from gustcli.ident.api import identify_run
+
+    rng = np.random.default_rng(7)
+    T = 1500
+    A = np.zeros((4, 4))
+    A[:2, :2] = [[0.95, 0.1], [-0.1, 0.95]]
+    A[2:, 2:] = [[0.3, 0.6], [-0.6, 0.3]]  # a weak fast mode: order 2 is within a point of order 4
+    B, C = np.array([[1.0], [0.5], [1.0], [0.0]]), np.array([[1.0, 0.0, 0.05, 0.0]])
+    u = rng.standard_normal((T, 1))
+    _, y, _ = dlsim((A, B, C, np.zeros((1, 1)), 1.0), np.r_[[[0.0]], u[:-1]])
+    y = y + 0.02 * y.std() * rng.standard_normal(y.shape)
+    t = np.arange(T) * 1e-3
+
+    def rule(scores, tol):
+        sc = {k: v for k, v in scores.items() if k != "gap_order"}
+        return min(k for k, v in sc.items() if v >= max(sc.values()) - tol), max(sc.values())
+
+    r = identify_run(t, u, y, order="auto", max_order=6, pem=False)
+    assert r.order == rule(r.info["order_scores"], 1.0)[0] == 2
+    r = identify_run(t, u, y, order="auto", max_order=6, pem=False, diagnostics=True)
+    best = rule(r.info["order_scores"], 1.0)[1]
+    tol = float(np.clip(0.1 * (np.mean(r.info["fit_ceiling"]) - best), 0.05, 1.0))
+    assert r.order == rule(r.info["order_scores"], tol)[0] == 4
