@@ -343,3 +343,39 @@ def test_auto_order_tolerance_is_one_point_without_diagnostics():
     best = rule(r.info["order_scores"], 1.0)[1]
     tol = float(np.clip(0.1 * (np.mean(r.info["fit_ceiling"]) - best), 0.05, 1.0))
     assert r.order == rule(r.info["order_scores"], tol)[0] == 4
+
+
+# api.py _refine_delays: Akaike's criterion N sum ln RSS + 2 k with N = hi - lo the refit samples (mutant
+# hi + lo).  feedthrough="auto": nk = 0 adds a D column (k + 1) at the same delay as nk = 1.  The RSS of
+# each candidate is recomputed by hand (regressors: the mode's response to u, lam^k for x0, a constant,
+# u itself for D) and the criterion applied by hand; a small true D that N = 199 does not pay for
+def test_delay_refinement_weighs_a_feedthrough_column_by_aic_over_the_refit_samples():
+    from scipy.signal import lfilter
+
+    from gustcli.ident.api import _refine_delays
+    from gustcli.ident.pem import modal_from_ss
+
+    T, lo, hi, lam = 500, 300, 500, 0.8
+    rng = np.random.default_rng(3)
+    u = rng.standard_normal((T, 1))
+    y = (lfilter([0, 1], [1, -lam], u[:, 0]) + 0.016 * u[:, 0] + 0.1 * rng.standard_normal(T))[:, None]
+    mod = modal_from_ss(np.array([[lam]]), np.array([[1.0]]), np.array([[1.0]]), np.zeros((1, 1)), u, y,
+                        feedthrough=False)
+    first = lo + 1  # the function keeps one sample for a candidate one sample later
+
+    def rss(d, ft):
+        ud = np.r_[np.zeros(d), u[:T - d, 0]][first:hi]
+        P = np.array([lfilter([0, 1], [1, -lam], ud), lam ** np.arange(hi - first), np.ones(hi - first)]
+                     + ([ud] if ft else [])).T
+        r = y[first:hi, 0] - P @ np.linalg.lstsq(P, y[first:hi, 0], rcond=None)[0]
+        return float(r @ r)
+
+    cands = {0: (rss(0, True), 1), 1: (rss(0, False), 0), 2: (rss(1, False), 0)}  # nk: (RSS, k)
+
+    def aic(N):
+        return {nk: N * np.log(r) + 2 * k for nk, (r, k) in cands.items()}
+
+    assert min(aic(hi - first), key=aic(hi - first).get) == 1
+    assert min(aic(hi + first), key=aic(hi + first).get) == 0  # the case is one N decides
+    nk, changed = _refine_delays(mod, u, y, lo, hi, np.array([1]), "auto", 5)
+    assert nk.tolist() == [1] and changed is False
