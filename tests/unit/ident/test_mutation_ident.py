@@ -197,14 +197,17 @@ def test_chi2_isf_converges_by_newton_in_a_few_evaluations(monkeypatch):
             assert len(calls) <= 8, (dof, alpha, len(calls))
 
 
-# freqresp.py freqresp_modelset: an empty set has no responses (mutant: one all-empty response)
+# freqresp.py freqresp_modelset: an empty set has no responses, shape (0, F, p, m) as documented (mutants:
+# one all-empty response; and, before the fix, (0, F, 0, 0) whatever p and m)
 def test_freqresp_of_an_empty_model_set_has_no_models():
     from gustcli.ident.freqresp import freqresp_modelset
 
     f = np.array([1.0, 2.0, 5.0])
     G = freqresp_modelset(np.zeros((0, 2, 2)), np.zeros((0, 2, 1)), np.zeros((0, 1, 2)), np.zeros((0, 1, 1)),
                           0.01, f)
-    assert G.shape[:2] == (0, f.size)
+    assert G.shape == (0, f.size, 1, 1)
+    G = freqresp_modelset(np.zeros((0, 2, 2)), np.zeros((0, 2, 3)), np.zeros((0, 4, 2)), np.zeros((0, 4, 3)), 0.01, f)
+    assert G.shape == (0, f.size, 4, 3) and G.dtype == complex
 
 
 def _unstable_plant():
