@@ -382,3 +382,26 @@ def test_delay_refinement_weighs_a_feedthrough_column_by_aic_over_the_refit_samp
     assert min(aic(hi + first), key=aic(hi + first).get) == 0  # the case is one N decides
     nk, changed = _refine_delays(mod, u, y, lo, hi, np.array([1]), "auto", 5)
     assert nk.tolist() == [1] and changed is False
+
+
+# sets.py nominal_index: the member closest to the reference in relative squared distance; the choice
+# cannot depend on the unit of G.  A power-of-two unit (2^+-400) is exact in floating point, and the
+# relative distance neither overflows nor underflows there (mutant: distance times ||Gref||^2, which
+# overflows to inf / underflows to 0 for every member and returns the first index).  Expected: the
+# unit-scale argmin written out with numpy's median over the inliers
+def test_nominal_index_is_the_same_in_any_power_of_two_unit():
+    from gustcli.ident.sets import flag_outliers, nominal_index
+
+    rng = np.random.default_rng(9)
+    N, F = 12, 30
+    base = (1.0 + 0.5j) / (1.0 + 1j * np.linspace(0.1, 3.0, F))
+    G = base[None, :, None, None] * (1.0 + 0.02 * rng.standard_normal((N, 1, 1, 1)))
+    G = G + 0.01 * (rng.standard_normal(G.shape) + 1j * rng.standard_normal(G.shape))
+    o = flag_outliers(G)
+    ref = np.median(G[~o].real, axis=0) + 1j * np.median(G[~o].imag, axis=0)
+    d = np.sum(np.abs(G - ref) ** 2, axis=(1, 2, 3))
+    d[o] = np.inf
+    k = int(np.argmin(d))
+    assert k != int(np.flatnonzero(~o)[0])  # not the first inlier: a degenerate distance would pick that
+    for e in (0, -400, 400):
+        assert nominal_index(G * 2.0 ** e, o, "median") == k
