@@ -71,4 +71,4 @@ def freqresp_modelset(A, B, C, D, dt, freq_hz, delay=None):
         d = None if delay is None else np.asarray(delay)[i]
         out.append(freqresp_ss(A[i], B[i], C[i], D[i], dt, freq_hz, d))
     # an empty set keeps the documented (0, F, p, m): p and m from D's trailing shape (was (0, F, 0, 0))
-    return np.stack(out) if out else np.zeros((0, np.size(freq_hz)) + np.shape(D)[1:3], complex)
+    return np.stack(out) if out else np.zeros((0, np.size(freq_hz)) + np.shape(D)[1:], complex)
