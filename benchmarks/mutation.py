@@ -10,8 +10,8 @@ with one context per test (its node id), subprocesses included (a ``gustcli`` CL
 measured under the test's context through ``COVERAGE_PROCESS_START`` and ``${GUSTCLI_MUT_CTX}``), and writes
 ``.mutation-map.json``: for every target line the tests that executed it, and every test's duration.  A mutant
 runs the tests that executed any line of its statement (for a compound statement, its header; for a default
-argument value, evaluated at import outside every test, the whole function), fastest first, up to ``--budget``
-seconds of their measured clean time; a mutant no test executes is a survivor without a run.
+argument value or a decorator, evaluated at import outside every test, the whole definition), fastest first, up to
+``--budget`` seconds of their measured clean time; a mutant no test executes is a survivor without a run.
 A survivor of the budgeted subset is re-run against every covering test with ``--full`` (so a survivor is
 never an artefact of the selection; the count is conservative: a capped subset can only lose kills).  Lines
 run by a module- or session-scoped fixture are credited to the first test that set it up; running that test
@@ -254,7 +254,16 @@ def build_map(test_args, mods):
 
 
 def _statement_lines(tree, node):
-    """The lines of the innermost statement holding ``node`` (a compound statement: its header only)."""
+    """The lines of the innermost statement holding ``node`` (a compound statement: its header only).
+
+    A default argument value or a decorator (and a class's bases) is evaluated once, at import, outside every
+    test's coverage context, and seen by each use of the function or class: for those, the whole definition,
+    whose body lines are run by the tests that use it."""
+    for st in ast.walk(tree):
+        if isinstance(st, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            head = st.decorator_list + (st.bases + st.keywords if isinstance(st, ast.ClassDef) else [st.args])
+            if any(n is node for h in head for n in ast.walk(h)):
+                return range(min([st.lineno] + [d.lineno for d in st.decorator_list]), st.end_lineno + 1)
     best = None
     for st in ast.walk(tree):
         if isinstance(st, ast.stmt) and st.lineno <= node.lineno and node.end_lineno <= st.end_lineno:
@@ -263,10 +272,6 @@ def _statement_lines(tree, node):
                 best = st
     if best is None:
         return range(node.lineno, node.end_lineno + 1)
-    if isinstance(best, (ast.FunctionDef, ast.AsyncFunctionDef)) and any(n is node for n in ast.walk(best.args)):
-        # a default value is evaluated once, at import (outside every test's context), and read by each call
-        # that omits the argument: the tests that can see it are those that run the function's body
-        return range(best.lineno, best.end_lineno + 1)
     end = best.end_lineno
     body = getattr(best, "body", None)
     if isinstance(body, list) and body:
