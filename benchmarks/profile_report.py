@@ -2,7 +2,7 @@
 
 Usage::
 
-    python benchmarks/profile_report.py [-j 2] [--reduced] [--pyinstrument OUT.txt] [--work DIR]
+    python benchmarks/profile_report.py [-j 2] [--reduced] [--campaign NAME] [--pyinstrument OUT.txt] [--work DIR]
 
 1. A cold ``gustcli report --all -j J`` in a fresh process on an empty cache (wall time as a user
    sees it), then the no-op rebuild (same command again).
@@ -31,9 +31,14 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 
 
-def _report_cmd(tmp, jobs, reduced):
+def _which(campaign):
+    """``report`` arguments selecting the campaigns: ``--all`` or ``--campaign NAME``."""
+    return ["--campaign", campaign] if campaign else ["--all"]
+
+
+def _report_cmd(tmp, jobs, reduced, campaign=None):
     cmd = [sys.executable, "-m", "gustcli.cli", "--quiet", "--project", str(REPO), "--cache-dir", f"{tmp}/cache",
-           "report", "--all", "--out", f"{tmp}/reports", "-j", str(jobs)]
+           "report", *_which(campaign), "--out", f"{tmp}/reports", "-j", str(jobs)]
     return cmd + (["--reduced"] if reduced else [])
 
 
@@ -63,6 +68,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("-j", "--jobs", type=int, default=2)
     ap.add_argument("--reduced", action="store_true")
+    ap.add_argument("--campaign", metavar="NAME", help="one campaign instead of --all")
     ap.add_argument("--pyinstrument", metavar="OUT", help="also profile a serial cold build in-process")
     ap.add_argument("--top", type=int, default=15)
     ap.add_argument("--work", metavar="DIR", help="keep the cache and reports in DIR (must be empty or absent)")
@@ -75,13 +81,13 @@ def main(argv=None):
             Path(tmp).mkdir(parents=True, exist_ok=True)
             if any(Path(tmp).iterdir()):
                 sys.exit(f"{tmp}: not empty")
-        cmd = _report_cmd(tmp, args.jobs, args.reduced)
+        cmd = _report_cmd(tmp, args.jobs, args.reduced, args.campaign)
         cold, cold_cpu = _timed(cmd, tmp)
         noop, noop_cpu = _timed(cmd, tmp)
         rows = stage_times(f"{tmp}/cache")
     load1 = os.getloadavg()
     total = sum(r[0] for r in rows)
-    print(f"cold `gustcli report --all -j {args.jobs}`{' --reduced' if args.reduced else ''}: {cold:.1f} s wall, "
+    print(f"cold `gustcli report {' '.join(_which(args.campaign))} -j {args.jobs}`{' --reduced' if args.reduced else ''}: {cold:.1f} s wall, "
           f"{cold_cpu:.1f} s CPU; no-op rebuild {noop:.2f} s wall, {noop_cpu:.2f} s CPU; summed stage time "
           f"{total:.1f} s; load average (1/5/15 min) {'/'.join(f'{x:.1f}' for x in load0)} before, "
           f"{'/'.join(f'{x:.1f}' for x in load1)} after, {os.cpu_count()} cores")
@@ -96,8 +102,8 @@ def main(argv=None):
         with tempfile.TemporaryDirectory() as tmp:
             prof = Profiler(interval=0.005)
             prof.start()
-            cli_main(["--quiet", "--project", str(REPO), "--cache-dir", f"{tmp}/cache", "report", "--all", "--out",
-                      f"{tmp}/reports", "--executor", "serial"] + (["--reduced"] if args.reduced else []))
+            cli_main(["--quiet", "--project", str(REPO), "--cache-dir", f"{tmp}/cache", "report", *_which(args.campaign),
+                      "--out", f"{tmp}/reports", "--executor", "serial"] + (["--reduced"] if args.reduced else []))
             prof.stop()
         Path(args.pyinstrument).write_text(prof.output_text(unicode=True, color=False, show_all=False))
         Path(args.pyinstrument + ".html").write_text(prof.output_html())

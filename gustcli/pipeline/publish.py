@@ -313,26 +313,63 @@ def _index_entry(b, build):
                       first_build=bool(build.get("first_build")))
 
 
+def _index_marker(builds):
+    """Last line of ``out/index.html``: an HTML comment with the SHA-256 of what the page is rendered from.
+
+    ``builds`` is [(campaign folder name, build.json bytes), ...] of the records that entered the page; the
+    code that renders it (:mod:`gustcli.report.render`'s import closure and templates) is hashed too.
+    """
+    from .closure import closure_hash, module_closure
+
+    h = hashlib.sha256(closure_hash(module_closure("gustcli.report.render")).encode())
+    for name, data in builds:
+        h.update(name.encode("utf-8") + b"\0" + data + b"\0")
+    return f"<!-- gustcli index inputs sha256:{h.hexdigest()} -->\n".encode()
+
+
+def _index_current(path, marker):
+    """True if the page at ``path`` ends with ``marker`` (it was rendered from the same inputs)."""
+    try:
+        with open(path, "rb") as fh:
+            size = os.fstat(fh.fileno()).st_size
+            if size < len(marker):
+                return False
+            fh.seek(size - len(marker))
+            return fh.read() == marker
+    except OSError:
+        return False
+
+
 def write_index(out):
     """Render ``out/index.html`` from every ``out/*/build.json``.
+
+    The page ends with a comment holding the hash of the build records it lists and of the rendering code
+    (:func:`_index_marker`); when the page on disk already carries the hash of the current inputs it is left as
+    it is (its "generated" time is then that of the last change), so a no-op ``report`` neither imports jinja2
+    nor rewrites the page.
 
     Returns
     -------
     skipped : list of str
         Warnings for build records that are unreadable or malformed (left out of the index).
     """
-    from ..report.render import render_index
-
-    entries, skipped = [], []
+    entries, skipped, builds = [], [], []
     for b in sorted(Path(out).glob("*/build.json")):
         try:
-            build = json.loads(b.read_text("utf-8"))
+            data = b.read_bytes()
+            build = json.loads(data.decode("utf-8"))
             if not _valid_build(build):
                 raise ValueError("expected an object with report_key and headline rows")
             entries.append(_index_entry(b, build))
+            builds.append((b.parent.name, data))
         except (OSError, ValueError, TypeError, KeyError, AttributeError, GustError) as exc:
             skipped.append(escape_control(f"{b}: malformed build record ({exc}); left out of the index"))
-    html = render_index(entries, generated_at=datetime.now(timezone.utc).isoformat(timespec="seconds"))
+    marker = _index_marker(builds)
+    if _index_current(Path(out) / "index.html", marker):
+        return skipped
+    from ..report.render import render_index
+
+    html = render_index(entries, generated_at=datetime.now(timezone.utc).isoformat(timespec="seconds")) + marker
     try:
         atomic_write_bytes(Path(out) / "index.html", html)
     except GustError as exc:

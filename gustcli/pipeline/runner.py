@@ -14,6 +14,7 @@ from ..errors import GustError
 from ..stages.registry import ALWAYS_HASHED, STAGES
 from .cache import canonical_json, compute_key
 from .closure import closure_hash, stage_closure
+from .codememo import CodeMemo
 from .campaign import resolve_data_path
 from .graph import build_graph
 
@@ -31,13 +32,30 @@ def _data_hash(path):
 
 
 _stage_code_memo = {}
+#: The :class:`.codememo.CodeMemo` of the cache being run (set by :func:`_open_code_memo`), or None.
+_code_memo = None
+
+
+def _open_code_memo(cache):
+    """Use ``CACHE/index/code.json`` for the stage code hashes of this run; returns the memo (``.save()`` it)."""
+    global _code_memo
+    _code_memo = CodeMemo(cache.root)
+    return _code_memo
 
 
 def _stage_code(uses):
-    """Hash of the stage's import closure (:mod:`.closure`) plus the files every stage depends on."""
+    """Hash of the stage's import closure (:mod:`.closure`) plus the files every stage depends on.
+
+    The cache's code memo (:mod:`.codememo`) reuses a hash computed by an earlier process while the package's
+    files keep their ``stat`` signatures.
+    """
     if uses not in _stage_code_memo:
         spec = STAGES[uses]
-        _stage_code_memo[uses] = closure_hash(stage_closure(spec.module, spec.function) + ALWAYS_HASHED)
+        memo = _code_memo
+        if memo is None:
+            _stage_code_memo[uses] = closure_hash(stage_closure(spec.module, spec.function) + ALWAYS_HASHED)
+        else:
+            _stage_code_memo[uses] = memo.stage_code(uses, spec.module, spec.function, ALWAYS_HASHED)
     return _stage_code_memo[uses]
 
 
@@ -129,6 +147,7 @@ def campaign_status(campaign, cache, until=None):
     """
     instances = build_graph(campaign, until)
     manifests, out = {}, []
+    memo = _open_code_memo(cache)
     present = cache.manifest_keys()
     records = cache.record_names(campaign.name)
     for inst in instances:
@@ -150,6 +169,7 @@ def campaign_status(campaign, cache, until=None):
                 reasons = ["cache entry missing or corrupt"]
             out.append({"instance": inst.id, "stage": inst.stage, "state": "stale", "key": key, "reasons": reasons})
     cache.save_verified()
+    memo.save()
     return out
 
 
@@ -193,6 +213,7 @@ def run_campaign(campaign, cache, *, until=None, force=False, executor=None, pro
     instances = build_graph(campaign, until)
     index = {i.id: i for i in instances}
     result = RunResult(instances, {})
+    memo = _open_code_memo(cache)
     running = {}
     total = len(instances)
     # Kahn's algorithm with the declaration order as priority: O(n log n) in the number of instances.
@@ -260,6 +281,7 @@ def run_campaign(campaign, cache, *, until=None, force=False, executor=None, pro
     finally:
         executor.close()
         cache.save_verified()
+        memo.save()
         result.warnings = list(cache.warnings)
     result.wall_s = time.perf_counter() - t0
     if len(result.manifests) != total:  # never a silently missing instance
