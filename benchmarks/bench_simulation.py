@@ -216,8 +216,11 @@ def main(argv=None):
     methods = [
         ("gustcli campaign loop: run_feedback, compiled kernel (ramp = 1, one CL pass)",
          lambda: loop.run_feedback(rig, cd, N, ones), lambda o: o["y"][:, i_sg]),
+        # the open-loop reference pass is memoised per process (rows sharing a rig share it): forgotten before
+        # every repetition, so this row times both passes as a first row of a frequency runs them
         ("gustcli run_gla_case as sim_nasa runs it (OL ref + CL pass, ramp, clip)",
-         lambda: loop.run_gla_case(rig, cd, N, float(sim["engage_s"]), float(sim["ramp_s"])), None),
+         lambda: (loop.clear_open_loop_memo(), loop.run_gla_case(rig, cd, N, float(sim["engage_s"]),
+                                                                 float(sim["ramp_s"])))[1], None),
         ("gustcli sim.kernel.closed_loop, inputs prebuilt as for dlsim (same loop)",
          kernel_same_inputs, lambda o: o),
         ("gustcli run_feedback, generic measure()/step() in NumPy (before)",

@@ -52,7 +52,8 @@ def _output_rows(a, outputs):
     return rows
 
 
-def bound_arrays(models, *, order=1, f_min=0.01, points=None, points_per_decade=100, f_max=None, outputs=None):
+def bound_arrays(models, *, order=1, f_min=0.01, points=None, points_per_decade=100, f_max=None, outputs=None,
+                 return_responses=False):
     """Compute the bound members from a model-set artefact.
 
     Parameters
@@ -72,6 +73,9 @@ def bound_arrays(models, *, order=1, f_min=0.01, points=None, points_per_decade=
     outputs : sequence of str, optional
         Outputs (names or indices) whose uncertainty is bounded: those the controller will regulate
         (eq. 25 on the plant that is controlled, as eq. 24's overall plant in the crosswind paper); default all.
+    return_responses : bool
+        Also return the set's frequency responses on the grid as ``info["responses"]``, complex, shape
+        (N, F, p, m) with the ``outputs`` rows (for callers that need them: computed once).
 
     Returns
     -------
@@ -118,6 +122,8 @@ def bound_arrays(models, *, order=1, f_min=0.01, points=None, points_per_decade=
     }
     info = dict(info)
     info["bands_above_one"] = bands
+    if return_responses:
+        info["responses"] = G
     return arrays, info
 
 

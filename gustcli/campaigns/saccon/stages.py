@@ -11,6 +11,8 @@ Thin adapters: artefacts in, :mod:`gustcli.campaigns.saccon.rig`,
 
 __all__ = ["acquire", "identify_disturbance", "identify_plant", "synthesize", "simulate", "evaluate", "report"]
 
+import functools
+
 from gustcli.campaigns.saccon.labels import alpha_key as _akey, published_result as _published_result
 
 PERIODIC = "periodic {f:g} Hz"
@@ -447,11 +449,36 @@ def _simulation_setup(inputs, ctx):
             "spread": float(meta.get("spread", 0.0))}
 
 
-def _controlled_run(r, alpha, coef_hat, env, seed, scales=None):
+def _memo_get(memo, key, compute):
+    """``compute()`` once per ``key`` of the dict ``memo`` (no memo when ``memo`` is None)."""
+    if memo is None:
+        return compute()
+    if key not in memo:
+        memo[key] = compute()
+    return memo[key]
+
+
+def _kinematics(r, env, phi_noise_scale, memo=None):
+    """Kinematic-filter outputs (φ, φ̇, φ̈) of the measured roll angle ``φ + phi_noise_scale · noise`` of record ``r``.
+
+    With ``memo`` (one dict per record) computed once per scale: the sensitivity variants of a record differ
+    in it only by that scale (0, 1 or 2), and scale 0 is the noise-free angle bit for bit (``φ + 0·n = φ``).
+    """
+    from gustcli.synth import inversion as inv
+
+    def compute():
+        phi_m = r["phi"].to_numpy() + phi_noise_scale * r["phi_noise"].to_numpy()
+        return inv.run_kinematic_filter(env["svf"], phi_m, env["dt"])
+    return _memo_get(memo, ("kinematics", float(phi_noise_scale)), compute)
+
+
+def _controlled_run(r, alpha, coef_hat, env, seed, scales=None, memo=None):
     """One controlled run through the rig (Fig. 4) with each mechanism scaled by ``scales[name]`` (default 1).
 
     Common random numbers: the run's effector draw and noise realisations are the same for every scaling, so a
-    sensitivity row differs from the nominal run only by the mechanism it scales.
+    sensitivity row differs from the nominal run only by the mechanism it scales.  ``memo`` (a dict per record
+    ``r`` and ``coef_hat``) shares the controller path -- kinematic filter and demand, functions of the
+    roll-angle noise scale only -- between the variants of one record.
 
     Returns
     -------
@@ -472,9 +499,9 @@ def _controlled_run(r, alpha, coef_hat, env, seed, scales=None):
     dt, v = env["dt"], env["valve"]
     t = r["t"].to_numpy()
     # controller: measured φ -> kinematic filter (φ, φ̇, φ̈) -> SINDy estimate ΔĈ_l-d -> K (Fig. 4) -> valves
-    phi_m = r["phi"].to_numpy() + s["phi_noise"] * r["phi_noise"].to_numpy()
-    kin_m = inv.run_kinematic_filter(env["svf"], phi_m, dt)
-    u = inv.run_sos(env["K_sos"], rig.integrate_roll_model(t, kin_m, coef_hat))
+    kin_m = _kinematics(r, env, s["phi_noise"], memo)
+    u = _memo_get(memo, ("demand", float(s["phi_noise"])),
+                  lambda: inv.run_sos(env["K_sos"], rig.integrate_roll_model(t, kin_m, coef_hat)))
     vl, vr = rig.valve_commands(u, env["k_model"], dataclasses.replace(env["ctrl_valve"], v_max=v_max))
     rng = np.random.default_rng(seed)
     g_j, tau_j = rig.draw_effector(rng, float(env["gains"][_akey(alpha)]), s["spread"] * env["spread"])
@@ -490,8 +517,11 @@ def _controlled_run(r, alpha, coef_hat, env, seed, scales=None):
             "v_left": vl, "v_right": vr}
 
 
-def _prediction(r, alpha, coef_hat, env, plants):
-    """Linear-model prediction (no noise, no valve nonlinearity): Ĝ_d φ + Ĝ_p,nom(α) K Ĝ_d G_kin φ (sec. 5)."""
+def _prediction(r, alpha, coef_hat, env, plants, memo=None):
+    """Linear-model prediction (no noise, no valve nonlinearity): Ĝ_d φ + Ĝ_p,nom(α) K Ĝ_d G_kin φ (sec. 5).
+
+    The noise-free demand is the controller path of :func:`_controlled_run` at roll-angle noise scale 0
+    (shared through ``memo``)."""
     import control
 
     from gustcli.campaigns.saccon import rig
@@ -501,26 +531,23 @@ def _prediction(r, alpha, coef_hat, env, plants):
     t = r["t"].to_numpy()
     kin_true = {k: r[k].to_numpy() for k in rig.KINEMATIC_NAMES}
     d_model = rig.integrate_roll_model(t, kin_true, coef_hat)
-    u_clean = inv.run_sos(env["K_sos"], rig.integrate_roll_model(
-        t, inv.run_kinematic_filter(env["svf"], kin_true["phi"], dt), coef_hat))
+    u_clean = _memo_get(memo, ("demand", 0.0), lambda: inv.run_sos(env["K_sos"], rig.integrate_roll_model(
+        t, _kinematics(r, env, 0.0, memo), coef_hat)))
     num_a, den_a = _nominal_of(plants, alpha)
     return d_model + inv.run_sos(inv.discretise_sos(control.tf(num_a, den_a), dt), u_clean)
 
 
-def _estimate_noise_ratio(r, coef_hat, env):
+def _estimate_noise_ratio(r, coef_hat, env, memo=None):
     """r.m.s. of the roll-angle noise in the disturbance estimate ΔĈ_l-d relative to its noise-free part (sec. 5.1).
 
     The paper attributes the 5° result to "low signal-to-noise ratio" inputs of the controller; this is that ratio.
     """
     from gustcli.campaigns.saccon import rig
     from gustcli.evaluate.metrics import rms
-    from gustcli.synth import inversion as inv
 
     t = r["t"].to_numpy()
-    phi = r["phi"].to_numpy()
-    clean = rig.integrate_roll_model(t, inv.run_kinematic_filter(env["svf"], phi, env["dt"]), coef_hat)
-    noisy = rig.integrate_roll_model(t, inv.run_kinematic_filter(env["svf"], phi + r["phi_noise"].to_numpy(),
-                                                                 env["dt"]), coef_hat)
+    clean = rig.integrate_roll_model(t, _kinematics(r, env, 0.0, memo), coef_hat)
+    noisy = rig.integrate_roll_model(t, _kinematics(r, env, 1.0, memo), coef_hat)
     return rms(noisy - clean) / rms(clean, remove_mean=True)
 
 
@@ -558,16 +585,17 @@ def simulate(params, inputs, ctx):
         t = r["t"].to_numpy()
         coef_hat = _sindy_coef(inputs["sindy"].frame, a)
         seed = [int(params["seed"]), i]
-        run = _controlled_run(r, a, coef_hat, env, seed)
-        pred = _prediction(r, a, coef_hat, env, inputs["plants"])
+        memo = {}  # controller path per roll-angle noise scale, shared by this record's variants
+        run = _controlled_run(r, a, coef_hat, env, seed, memo=memo)
+        pred = _prediction(r, a, coef_hat, env, inputs["plants"], memo)
         frames.append(pd.DataFrame({"t": t, "alpha_deg": a, "case": case, "phi_meas": r["phi_meas"].to_numpy(),
                                     **{k: run[k] for k in ("cl_uncontrolled", "cl_controlled")},
                                     "cl_predicted": pred, **{k: run[k] for k in ("cl_actuator", "u_demand",
                                                                                   "v_left", "v_right")}}))
         keep = t >= skip
-        snr = _estimate_noise_ratio(r, coef_hat, env)
+        snr = _estimate_noise_ratio(r, coef_hat, env, memo)
         for label, mech, lv, scales in variants:
-            x = run if not scales else _controlled_run(r, a, coef_hat, env, seed, scales)
+            x = run if not scales else _controlled_run(r, a, coef_hat, env, seed, scales, memo)
             sens.append({"variant": label, "mechanism": mech, "level": lv, "alpha_deg": a, "case": case,
                          "estimate_noise_ratio": snr,
                          "saturation_pct": 100.0 * float(np.mean(np.maximum(x["v_left"], x["v_right"])[keep]
@@ -597,11 +625,17 @@ def _hf_rms(x, dt, f_hz, f_hi=None):
 
     from gustcli.evaluate.metrics import rms
 
+    return rms(signal.sosfiltfilt(_hf_sos(float(f_hz), None if f_hi is None else float(f_hi), 1.0 / dt), x))
+
+
+@functools.lru_cache(maxsize=16)
+def _hf_sos(f_hz, f_hi, fs):
+    """The 4th-order Butterworth of :func:`_hf_rms` (designed once per band and rate in a process)."""
+    from scipy import signal
+
     if f_hi is None:
-        sos = signal.butter(4, f_hz, "highpass", fs=1.0 / dt, output="sos")
-    else:
-        sos = signal.butter(4, [f_hz, f_hi], "bandpass", fs=1.0 / dt, output="sos")
-    return rms(signal.sosfiltfilt(sos, x))
+        return signal.butter(4, f_hz, "highpass", fs=fs, output="sos")
+    return signal.butter(4, [f_hz, f_hi], "bandpass", fs=fs, output="sos")
 
 
 def evaluate(params, inputs, ctx):

@@ -454,6 +454,49 @@ def _open_loop_record(rig, n_steps, vectorised):
     return Y
 
 
+#: Open-loop reference records of this process, keyed by everything that determines them (:func:`_open_loop_key`);
+#: oldest first, at most :data:`_OPEN_LOOP_MEMO_MAX` (a 30 s record at 1 kHz is 6.7 MB).
+_OPEN_LOOP_MEMO = {}
+_OPEN_LOOP_MEMO_MAX = 8
+
+
+def _open_loop_key(rig, n_steps, vectorised):
+    """What fixes the open-loop record of a :class:`RigSimulator` from its reset state, or None (other rigs).
+
+    The record is a function of the rig's construction arguments only (spec, condition, dt, vane frequency,
+    phase and amplitude, noise seed and switches): ``reset()`` restarts the state and both noise streams.
+    ``repr`` of the spec and condition is exact (floats print round-trip) and works for unhashable fields.
+    """
+    if not _fast_rig(rig):
+        return None
+    return (repr(rig.spec), repr(rig.cond), float(rig.dt), float(rig.freq_hz), float(rig.phase_rad),
+            float(rig.amp_deg), bool(rig.noise), repr(rig.seed), bool(rig.steady_start), int(n_steps),
+            bool(vectorised))
+
+
+def clear_open_loop_memo():
+    """Forget the memoised open-loop records (benchmarks that time the reference pass)."""
+    _OPEN_LOOP_MEMO.clear()
+
+
+def _open_loop_memo(rig, n_steps, vectorised):
+    """:func:`_open_loop_record`, computed once per process for equal rigs (a copy is returned).
+
+    The rows of one frequency (three estimation schemes, sensitivity cases) fly the same rig with the same seed,
+    so their reference passes are identical; the rig is left reset either way.
+    """
+    key = _open_loop_key(rig, n_steps, vectorised)
+    if key is not None and key in _OPEN_LOOP_MEMO:
+        rig.reset()
+        return _OPEN_LOOP_MEMO[key].copy()
+    Y = _open_loop_record(rig, n_steps, vectorised)
+    if key is not None:
+        while len(_OPEN_LOOP_MEMO) >= _OPEN_LOOP_MEMO_MAX:
+            _OPEN_LOOP_MEMO.pop(next(iter(_OPEN_LOOP_MEMO)))
+        _OPEN_LOOP_MEMO[key] = Y.copy()
+    return Y
+
+
 def run_gla_case(rig, ctrl, n_steps, engage_s, ramp_s, external=None, feedforward=False, record=None):
     """One GLA run: open-loop reference pass, then the run with the controller engaged.
 
@@ -483,10 +526,15 @@ def run_gla_case(rig, ctrl, n_steps, engage_s, ramp_s, external=None, feedforwar
     dict
         ``t`` (N,), ``y_ol``, ``y_cl`` (N, p), ``cmd`` (N, m) command before
         clipping, ``ramp`` (N,), ``ext`` (N, ns), ``rec`` (N, r).
+
+    Notes
+    -----
+    The open-loop pass of a ``RigSimulator`` is memoised per process (:func:`_open_loop_memo`): rows that
+    differ only in the controller share it, bit for bit.
     """
     dt = rig.dt
     t = dt * np.arange(n_steps)
-    Y_ol = _open_loop_record(rig, n_steps, vectorised=True if feedforward else False)
+    Y_ol = _open_loop_memo(rig, n_steps, vectorised=True if feedforward else False)
     ext = external(Y_ol) if external is not None else np.zeros((n_steps, ctrl.B_s.shape[1]))
     ramp = ramp_profile(t, engage_s, ramp_s)
     rig.reset()

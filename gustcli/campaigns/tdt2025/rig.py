@@ -269,6 +269,20 @@ def get_condition(condition=NOMINAL, spec=None):
 # ---------------------------------------------------------------------------------
 # mode shapes and modal input/output matrices
 
+#: Per-process memo of the spec-derived matrices (pure functions of their arguments), oldest first.
+_MEMO = {}
+_MEMO_MAX = 64
+
+
+def _memo(key, compute):
+    """``compute()`` once per ``key`` in this process (the sensitivity steps and the 19 NASA rows rebuild the
+    same models many times); ``key`` holds ``repr`` of the spec and condition, exact for floats."""
+    if key not in _MEMO:
+        while len(_MEMO) >= _MEMO_MAX:
+            _MEMO.pop(next(iter(_MEMO)))
+        _MEMO[key] = compute()
+    return _MEMO[key]
+
 _BETA = (1.8751040687, 4.6940911330, 7.8547574382, 10.9955407349)
 
 
@@ -336,8 +350,15 @@ def _modal_forcing(spec, cond, n, omega=0.0, truth=False):
     """Quasi-steady modal accelerations per degree [m/s^2/deg]: gust (n,) complex, ailerons (n, 3).
 
     The gust column integrates the flow angle of :func:`gust_span_profile` over the span; its
-    imaginary part (truth, vanes on) is the phase of the distributed convection delay.
+    imaginary part (truth, vanes on) is the phase of the distributed convection delay.  Memoised per
+    process (copies are returned).
     """
+    key = ("forcing", repr(spec), float(cond["qbar_psf"]), float(cond["velocity_mps"]), int(n), float(omega),
+           bool(truth))
+    return tuple(x.copy() for x in _memo(key, lambda: _modal_forcing_uncached(spec, cond, n, omega, truth)))
+
+
+def _modal_forcing_uncached(spec, cond, n, omega=0.0, truth=False):
     q = cond["qbar_psf"] * _PSF
     eta = np.linspace(0.0, 1.0, 2001)
     c = _chord(spec, eta)
@@ -360,7 +381,11 @@ def _modal_forcing(spec, cond, n, omega=0.0, truth=False):
 
 
 def _output_shapes(spec, n):
-    """Rows mapping modal displacement to SG [microstrain], accelerometer/laser [m]."""
+    """Rows mapping modal displacement to SG [microstrain], accelerometer/laser [m] (memoised; copies)."""
+    return tuple(x.copy() for x in _memo(("shapes", repr(spec), int(n)), lambda: _output_shapes_uncached(spec, n)))
+
+
+def _output_shapes_uncached(spec, n):
     L = spec.semispan_m
     sg = np.zeros((10, n))
     acc = np.zeros((11, n))
@@ -755,6 +780,14 @@ class _Discrete:
 
 
 def _build_discrete(spec, cond, dt, freq_hz=0.0):
+    """:class:`_Discrete` of the rig truth (memoised per process; the arrays are copies)."""
+    m = _memo(("discrete", repr(spec), repr(cond), float(dt), float(freq_hz)),
+              lambda: _build_discrete_uncached(spec, cond, dt, freq_hz))
+    return _Discrete(*(x.copy() if isinstance(x, np.ndarray) else x
+                       for x in (m.Ad, m.Bu, m.Bg, m.C, m.Du, m.Dg, m.nx, m.outputs, m.lens)))
+
+
+def _build_discrete_uncached(spec, cond, dt, freq_hz=0.0):
     ase = ase_model(cond, True, True, spec, gust="truth", freq_hz=freq_hz)
     act = actuator_model(SURFACES, 0, spec)
     A, B, C, D = _plant_matrices(ase, act)

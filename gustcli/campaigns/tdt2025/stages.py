@@ -619,10 +619,10 @@ def bound(params, inputs, ctx):
     order = int(params.get("order", 1))
     f_max = float(params.get("f_max_hz", 60.0))
     arr, info = bound_arrays(models, order=order, f_min=float(params.get("f_min_hz", 0.01)),
-                             points=params.get("points"), f_max=f_max)
+                             points=params.get("points"), f_max=f_max, return_responses=True)
     f = arr["freq_hz"]
     nom = int(ms["nominal"])
-    Gfull = np.stack([freqresp_ss(ms["A"][i], ms["B"][i], ms["C"][i], ms["D"][i], dt, f) for i in range(N)])
+    Gfull = info.pop("responses")  # the set's responses on the grid (every output, zero delays), computed once
     spread = output_uncertainty(Gfull, nom, freq_hz=f)
     # reduced design model vs full-order rig at the design point
     red_f = float(params.get("reduction_freq_hz", 0.5))
