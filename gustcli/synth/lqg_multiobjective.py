@@ -322,7 +322,44 @@ def _signal_index(names, wanted):
     return np.array([names.index(w) for w in wanted], dtype=int)
 
 
+#: Design models of this process by the content of their arguments (:func:`_design_key`), oldest first.
+_DESIGN_MEMO = {}
+_DESIGN_MEMO_MAX = 32
+
+
+def _ss_digest(sys):
+    """SHA-256 over a state-space model's matrices (shape, bytes) and signal names."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for M in (sys.A, sys.B, sys.C, sys.D):
+        M = np.ascontiguousarray(M, dtype=float)
+        h.update(repr(M.shape).encode() + M.tobytes())
+    for names in (sys.state_labels, sys.input_labels, sys.output_labels):
+        h.update(repr(list(names)).encode())
+    return h.hexdigest()
+
+
 def nasa_design_model(ase, actuator, omega_g, n_keep_modes, surfaces, fc_hz=10.0, order=2, band_hz=None, n_band=16):
+    """Reduced NASA design model from the rig's ASE and actuator models (eqs. 31-53), memoised per process.
+
+    The weight scans design many controllers (every LQG ``R``, every Hamiltonian ``q_e``) on the same model:
+    it is reduced once per distinct input (matrices, names and settings, hashed) and a deep copy is returned.
+    Parameters and return as :func:`_nasa_design_model`.
+    """
+    import copy
+
+    key = (_ss_digest(ase), _ss_digest(actuator), float(omega_g), int(n_keep_modes), tuple(surfaces), float(fc_hz),
+           int(order), None if band_hz is None else tuple(float(b) for b in band_hz), int(n_band))
+    if key not in _DESIGN_MEMO:
+        while len(_DESIGN_MEMO) >= _DESIGN_MEMO_MAX:
+            _DESIGN_MEMO.pop(next(iter(_DESIGN_MEMO)))
+        _DESIGN_MEMO[key] = _nasa_design_model(ase, actuator, omega_g, n_keep_modes, surfaces, fc_hz, order,
+                                               band_hz, n_band)
+    return copy.deepcopy(_DESIGN_MEMO[key])
+
+
+def _nasa_design_model(ase, actuator, omega_g, n_keep_modes, surfaces, fc_hz=10.0, order=2, band_hz=None, n_band=16):
     """Reduced NASA design model from the rig's ASE and actuator models (eqs. 31-53).
 
     Parameters

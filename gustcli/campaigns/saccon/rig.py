@@ -370,15 +370,10 @@ def valve_hysteresis(v, half_width, y0=None):
     y : ndarray, shape (T,)
         Effective voltage [V].
     """
-    v = np.asarray(v, dtype=float)
-    h = float(half_width)
-    y = np.empty_like(v)
-    prev = float(v[0]) if y0 is None else float(y0)
-    lo, hi = v - h, v + h
-    for k in range(v.size):  # sequential by nature (rate-independent memory)
-        prev = min(max(prev, lo[k]), hi[k])
-        y[k] = prev
-    return y
+    from gustcli.sim.play import play
+
+    # sequential by nature (rate-independent memory): the compiled loop, bit-identical to the Python one
+    return play(v, half_width, y0)
 
 
 def valve_commands(u_volts, gain_model, valve):

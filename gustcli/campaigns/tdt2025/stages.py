@@ -375,7 +375,7 @@ def _external(design, scheme, freq_hz, sn, rig_mod, dt, names, delay_error_s=0.0
             raise ValueError(f"no sniffer characterisation at {freq_hz} Hz")
         K, t_d = float(eff["K_snfr"][i]), float(eff["t_d"][i])
 
-        def ext(Y):
+        def ext_uncached(Y):
             y_v, lead = sniffer_to_vane(Y[:, isn], dt, freq_hz, K, t_d)
             # eqs. 7-18, gust at the model.  The identified t_d is defined modulo the vane period (eq. 6,
             # Table 4), so the advance to the model is too; the EKF applies it as omega_hat x advance, so
@@ -384,6 +384,10 @@ def _external(design, scheme, freq_hz, sn, rig_mod, dt, names, delay_error_s=0.0
             # whole periods (issue 13: 1 Hz Boeing 1A -18.8 % with the unreduced -1.02 s, see tests)
             e = ekf_gust_phase(y_v, dt, freq_hz, lead_s=shortest_advance(lead - t_model, freq_hz))
             return np.column_stack([e["theta"], e["theta_dot"], e["theta_ddot"]])
+
+        def ext(Y):
+            # the four Boeing designs of a frequency see the same sniffer record: the EKF runs once for it
+            return _ext_memo(("ekf", dt, float(freq_hz), K, t_d, t_model), Y[:, isn], lambda: ext_uncached(Y))
         return ext
     if scheme in ("snf1", "snf2"):
         m = sn.arrays
@@ -395,6 +399,27 @@ def _external(design, scheme, freq_hz, sn, rig_mod, dt, names, delay_error_s=0.0
             return np.column_stack([e["theta"], e["theta_dot"]])
         return ext
     return None
+
+
+_EXT = {}
+_EXT_MAX = 8
+
+
+def _ext_memo(params, record, compute):
+    """``compute()`` once per (``params``, content of ``record``) in this process; the result is copied.
+
+    The key holds the SHA-256 of the record's bytes, so a hit is the same input bit for bit."""
+    import hashlib
+
+    import numpy as np
+
+    rec = np.ascontiguousarray(record, dtype=float)
+    key = params + (rec.shape, hashlib.sha256(rec.tobytes()).hexdigest())
+    if key not in _EXT:
+        while len(_EXT) >= _EXT_MAX:
+            _EXT.pop(next(iter(_EXT)))
+        _EXT[key] = compute()
+    return _EXT[key].copy()
 
 
 def shortest_advance(lead_s, freq_hz):
