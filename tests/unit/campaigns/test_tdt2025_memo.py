@@ -1,0 +1,88 @@
+"""Per-process reuse in the tdt2025 hot paths gives the uncached results bit for bit, and only for equal inputs.
+
+Expected values are the uncached computations (memo cleared or the ``*_uncached`` functions), never the memo.
+"""
+
+import numpy as np
+import pytest
+
+from gustcli.campaigns.tdt2025 import loop
+from gustcli.campaigns.tdt2025 import rig as rig_mod
+from gustcli.synth import lqg_multiobjective as lqgm
+
+
+def _bits(a):
+    a = np.ascontiguousarray(a)
+    return a.dtype, a.shape, a.tobytes()
+
+
+def _ctrl(rng, n_c=6, meas=("A111z", "SG01")):
+    m = 3
+    return loop.DiscreteController(A=0.9 * np.eye(n_c) + 0.01 * rng.standard_normal((n_c, n_c)),
+                                   B_u=0.01 * rng.standard_normal((n_c, m)),
+                                   B_y=0.001 * rng.standard_normal((n_c, len(meas))), B_s=np.zeros((n_c, 0)),
+                                   C=rng.standard_normal((m, n_c)), D_s=np.zeros((m, 0)), dt=1e-3, meas=list(meas),
+                                   filt=None)
+
+
+@pytest.mark.parametrize("feedforward", [False, True])
+def test_open_loop_memo_is_bit_identical_and_keyed(feedforward):
+    rng = np.random.default_rng(2)
+    ctrl = _ctrl(rng)
+    if feedforward:
+        ctrl = loop.DiscreteController(A=ctrl.A, B_u=np.zeros_like(ctrl.B_u), B_y=np.zeros((6, 0)),
+                                       B_s=0.01 * rng.standard_normal((6, 3)), C=ctrl.C,
+                                       D_s=np.zeros((3, 3)), dt=1e-3, meas=[], filt=None)
+    n = 3000
+    ext = (lambda Y: np.column_stack([Y[:, 0], Y[:, 1], Y[:, 2]])) if feedforward else None
+
+    def case(seed, freq):
+        r = rig_mod.RigSimulator(freq_hz=freq, seed=seed, phase_rad=0.3)
+        return loop.run_gla_case(r, ctrl, n, 0.5, 0.5, external=ext, feedforward=feedforward)
+    loop.clear_open_loop_memo()
+    cold = case(7, 1.0)
+    assert len(loop._OPEN_LOOP_MEMO) == 1
+    warm = case(7, 1.0)                         # served from the memo
+    assert len(loop._OPEN_LOOP_MEMO) == 1
+    for k in ("y_ol", "y_cl", "cmd", "ext"):
+        assert _bits(warm[k]) == _bits(cold[k]), k
+    warm["y_ol"][:] = 0.0                       # the caller's copy: the memo is unchanged
+    again = case(7, 1.0)
+    assert _bits(again["y_ol"]) == _bits(cold["y_ol"])
+    other = case(8, 1.0)                        # another seed, another frequency: their own records
+    assert len(loop._OPEN_LOOP_MEMO) == 2 and not np.array_equal(other["y_ol"], cold["y_ol"])
+    assert not np.array_equal(case(7, 2.0)["y_ol"], cold["y_ol"])
+    loop.clear_open_loop_memo()
+
+
+def test_rig_memo_matches_uncached_and_returns_copies():
+    spec, cond = rig_mod.DEFAULT_SPEC, rig_mod.get_condition(rig_mod.NOMINAL)
+    for got, ref in ((rig_mod._modal_forcing(spec, cond, 12, 3.0, True),
+                      rig_mod._modal_forcing_uncached(spec, cond, 12, 3.0, True)),
+                     (rig_mod._output_shapes(spec, 12), rig_mod._output_shapes_uncached(spec, 12))):
+        assert [_bits(x) for x in got] == [_bits(x) for x in ref]
+        got[0][...] = 0.0
+    assert _bits(rig_mod._output_shapes(spec, 12)[0]) == _bits(rig_mod._output_shapes_uncached(spec, 12)[0])
+    m, ref = rig_mod._build_discrete(spec, cond, 1e-3, 0.5), rig_mod._build_discrete_uncached(spec, cond, 1e-3, 0.5)
+    for f in ("Ad", "Bu", "Bg", "C", "Du", "Dg"):
+        assert _bits(getattr(m, f)) == _bits(getattr(ref, f)), f
+    m.Ad[...] = 0.0
+    assert _bits(rig_mod._build_discrete(spec, cond, 1e-3, 0.5).Ad) == _bits(ref.Ad)
+    # a changed spec field is another key
+    import dataclasses
+    other = dataclasses.replace(spec, gust_wall_excess=0.45)
+    assert not np.array_equal(rig_mod._modal_forcing(other, cond, 12, 3.0, True)[0],
+                              rig_mod._modal_forcing(spec, cond, 12, 3.0, True)[0])
+
+
+def test_design_model_memo_matches_uncached():
+    ase, act = rig_mod.ase_model(rig_mod.NOMINAL), rig_mod.actuator_model()
+    args = (ase, act, 2 * np.pi * 0.5, 5, list(rig_mod.SURFACES), 10.0, 2, [0.5, 12.0])
+    ref = lqgm._nasa_design_model(*args)
+    got = lqgm.nasa_design_model(*args)
+    for f in ("A", "B", "E", "C", "F"):
+        assert _bits(getattr(got, f)) == _bits(getattr(ref, f)), f
+    got.A[...] = 0.0                            # a deep copy: the next caller is not affected
+    assert _bits(lqgm.nasa_design_model(*args).A) == _bits(ref.A)
+    other = lqgm.nasa_design_model(ase, act, 2 * np.pi * 3.0, 5, list(rig_mod.SURFACES), 10.0, 2, [0.5, 12.0])
+    assert not np.array_equal(other.E, ref.E)
