@@ -2,9 +2,9 @@
 
 A stage's code hash (:func:`gustcli.pipeline.closure.stage_closure` + :func:`~gustcli.pipeline.closure.closure_hash`)
 parses every module of its import closure and hashes the files: 30-50 ms per campaign, most of a no-op
-``report``.  It is a pure function of the package sources, so ``index/code.json`` in the cache keeps, per stage,
-the hash with the ``stat`` signature (size, mtime, ctime, inode, device) of every file it was computed from and of
-every folder of the package (a file added, removed or renamed anywhere changes its folder's mtime and ctime, so an
+``report``.  It is a pure function of the package sources, so ``index/code-<hash of the package folder>.json`` in
+the cache keeps, per stage, the hash with the ``stat`` signature (size, mtime, ctime, inode, device) of every file
+it was computed from and of every folder of the package (a file added, removed or renamed anywhere changes its folder's mtime and ctime, so an
 import that resolves differently after such a change is caught too).  The hash is reused only while every one of
 those signatures is unchanged -- the rule of :data:`gustcli.pipeline.cache.RACY_S` and ``index/verified.json``:
 any write changes a file's ctime, and a file changed less than ``RACY_S`` before the hash was computed is not
@@ -13,6 +13,7 @@ memoised (coarse timestamps).  ``__pycache__`` folders are left out (bytecode an
 Nothing here imports numpy; a read-only cache simply does not save the memo.
 """
 
+import hashlib
 import json
 import os
 import time
@@ -24,7 +25,7 @@ from .closure import PACKAGE_DIR, closure_hash, stage_closure
 
 __all__ = ["CodeMemo", "compute_stage_code"]
 
-_PATH = ("index", "code.json")
+_DIR = "index"
 
 
 def compute_stage_code(module, function, extra=(), package_dir=PACKAGE_DIR):
@@ -62,7 +63,7 @@ def _signatures(package_dir, rels):
 
 
 class CodeMemo:
-    """Stage code hashes of one package folder, memoised in ``CACHE/index/code.json``.
+    """Stage code hashes of one package folder, memoised in ``CACHE/index/code-<folder hash>.json``.
 
     Parameters
     ----------
@@ -73,8 +74,10 @@ class CodeMemo:
     """
 
     def __init__(self, cache_root, package_dir=PACKAGE_DIR):
-        self.path = None if cache_root is None else Path(cache_root).joinpath(*_PATH)
         self.package_dir = Path(package_dir)
+        # one file per package folder, so two checkouts sharing a cache do not overwrite each other's memo
+        tag = hashlib.sha256(str(self.package_dir).encode()).hexdigest()[:16]
+        self.path = None if cache_root is None else Path(cache_root).joinpath(_DIR, f"code-{tag}.json")
         self._doc = None
         self._dirs_ok = None
         self._new = False

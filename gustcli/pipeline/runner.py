@@ -37,7 +37,7 @@ _code_memo = None
 
 
 def _open_code_memo(cache):
-    """Use ``CACHE/index/code.json`` for the stage code hashes of this run; returns the memo (``.save()`` it)."""
+    """Use the cache's code memo (:mod:`.codememo`) for this run's stage code hashes; returns it (``.save()`` it)."""
     global _code_memo
     _code_memo = CodeMemo(cache.root)
     return _code_memo

@@ -1,5 +1,6 @@
-"""The stage code-hash memo (``index/code.json``): reused while the package's files keep their stat signatures,
-recomputed after any edit, added or removed file, and never memoised for a file changed within the racy window.
+"""The stage code-hash memo (``index/code-*.json``): reused while the package's files keep their stat signatures,
+recomputed after any edit, added or removed file, and never memoised for a file changed within the racy window;
+one memo file per package folder.
 
 Expected hashes come from the closure functions themselves (:func:`closure.stage_closure` + ``closure_hash``) on
 the edited copy, not from the memo.
@@ -54,7 +55,7 @@ def test_memo_reused_then_invalidated_by_an_edit(tmp_path, pkg):
     cache = tmp_path / "cache"
     first = _memo_code(cache, dst)
     assert first == _direct(dst) and len(calls) == 1
-    assert (cache / "index" / "code.json").is_file()
+    assert codememo.CodeMemo(cache, dst).path.is_file() and len(list((cache / "index").glob("code-*.json"))) == 1
     assert _memo_code(cache, dst) == first and len(calls) == 1  # second process: no hashing
     # an edit of a file of the closure, same size and mtime set back: the ctime still tells
     target = dst / "campaigns" / "demo" / "stages.py"
@@ -86,7 +87,8 @@ def test_memo_ignores_other_package_folder_and_corrupt_file(tmp_path, pkg):
     other = tmp_path / "other" / "gustcli"
     shutil.copytree(dst, other)
     assert _memo_code(cache, other) == _direct(other) and len(calls) == 2
-    (cache / "index" / "code.json").write_text("{not json")
+    assert _memo_code(cache, dst) == _direct(dst) and len(calls) == 2  # each folder keeps its own memo file
+    codememo.CodeMemo(cache, dst).path.write_text("{not json")
     assert _memo_code(cache, dst) == _direct(dst) and len(calls) == 3
 
 
