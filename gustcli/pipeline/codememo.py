@@ -1,14 +1,15 @@
 """Memo of stage code hashes across processes, keyed by the ``stat`` signatures of the package's files.
 
-A stage's code hash (:func:`gustcli.pipeline.closure.stage_closure` + :func:`~gustcli.pipeline.closure.closure_hash`)
-parses every module of its import closure and hashes the files: 30-50 ms per campaign, most of a no-op
-``report``.  It is a pure function of the package sources, so ``index/code-<hash of the package folder>.json`` in
-the cache keeps, per stage, the hash with the ``stat`` signature (size, mtime, ctime, inode, device) of every file
-it was computed from and of every folder of the package (a file added, removed or renamed anywhere changes its
-folder's mtime and ctime, so an import that resolves differently after such a change is caught too).  The hash is reused only while every one of
-those signatures is unchanged -- the rule of :data:`gustcli.pipeline.cache.RACY_S` and ``index/verified.json``:
-any write changes a file's ctime, and a file changed less than ``RACY_S`` before the hash was computed is not
-memoised (coarse timestamps).  ``__pycache__`` folders are left out (bytecode and numba's cache are not source).
+A stage's code hash (:func:`gustcli.pipeline.closure.stage_closure` +
+:func:`~gustcli.pipeline.closure.closure_hash`) parses every module of its import closure and hashes the files:
+30-50 ms per campaign, most of a no-op ``report``. It is a pure function of the package sources, so
+``index/code-<hash of the package folder>.json`` in the cache keeps, per stage, the hash with the ``stat`` signature
+(size, mtime, ctime, inode, device) of every file it was computed from and of every folder of the package (a file
+added, removed or renamed anywhere changes its folder's mtime and ctime, so an import that resolves differently
+after such a change is caught too). The hash is reused only while every one of those signatures is unchanged -- the
+rule of :data:`gustcli.pipeline.cache.RACY_S` and ``index/verified.json``: any write changes a file's ctime, and a
+file changed less than ``RACY_S`` before the hash was computed is not memoised (coarse timestamps). ``__pycache__``
+folders are left out (bytecode and numba's cache are not source).
 
 Nothing here imports numpy; a read-only cache simply does not save the memo.
 """
