@@ -87,7 +87,8 @@ def main(argv=None):
         rows = stage_times(f"{tmp}/cache")
     load1 = os.getloadavg()
     total = sum(r[0] for r in rows)
-    print(f"cold `gustcli report {' '.join(_which(args.campaign))} -j {args.jobs}`{' --reduced' if args.reduced else ''}: {cold:.1f} s wall, "
+    what = " ".join(_which(args.campaign)) + f" -j {args.jobs}" + (" --reduced" if args.reduced else "")
+    print(f"cold `gustcli report {what}`: {cold:.1f} s wall, "
           f"{cold_cpu:.1f} s CPU; no-op rebuild {noop:.2f} s wall, {noop_cpu:.2f} s CPU; summed stage time "
           f"{total:.1f} s; load average (1/5/15 min) {'/'.join(f'{x:.1f}' for x in load0)} before, "
           f"{'/'.join(f'{x:.1f}' for x in load1)} after, {os.cpu_count()} cores")
@@ -102,8 +103,8 @@ def main(argv=None):
         with tempfile.TemporaryDirectory() as tmp:
             prof = Profiler(interval=0.005)
             prof.start()
-            cli_main(["--quiet", "--project", str(REPO), "--cache-dir", f"{tmp}/cache", "report", *_which(args.campaign),
-                      "--out", f"{tmp}/reports", "--executor", "serial"] + (["--reduced"] if args.reduced else []))
+            cli_main(["--quiet", "--project", str(REPO), "--cache-dir", f"{tmp}/cache", "report",
+                      *_which(args.campaign), "--out", f"{tmp}/reports", "--executor", "serial"] + (["--reduced"] if args.reduced else []))
             prof.stop()
         Path(args.pyinstrument).write_text(prof.output_text(unicode=True, color=False, show_all=False))
         Path(args.pyinstrument + ".html").write_text(prof.output_html())

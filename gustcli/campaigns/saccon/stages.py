@@ -459,7 +459,7 @@ def _memo_get(memo, key, compute):
 
 
 def _kinematics(r, env, phi_noise_scale, memo=None):
-    """Kinematic-filter outputs (φ, φ̇, φ̈) of the measured roll angle ``φ + phi_noise_scale · noise`` of record ``r``.
+    """Kinematic-filter outputs (φ, φ̇, φ̈) of the measured roll angle ``φ + phi_noise_scale · noise`` of ``r``.
 
     With ``memo`` (one dict per record) computed once per scale: the sensitivity variants of a record differ
     in it only by that scale (0, 1 or 2), and scale 0 is the noise-free angle bit for bit (``φ + 0·n = φ``).
