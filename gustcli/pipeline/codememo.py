@@ -111,6 +111,7 @@ class CodeMemo:
         ent = doc["stages"].get(key)
         if (isinstance(ent, dict) and ent.get("module") == module and ent.get("function") == function
                 and ent.get("extra") == list(extra) and isinstance(ent.get("files"), dict)
+                and isinstance(ent.get("code"), str) and len(ent["code"]) == 64
                 and self._dirs_unchanged() and _signatures(self.package_dir, ent["files"]) == ent["files"]):
             return ent["code"]
         t0 = time.time_ns()

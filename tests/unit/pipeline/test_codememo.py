@@ -6,6 +6,7 @@ Expected hashes come from the closure functions themselves (:func:`closure.stage
 the edited copy, not from the memo.
 """
 
+import json
 import os
 import shutil
 
@@ -90,6 +91,11 @@ def test_memo_ignores_other_package_folder_and_corrupt_file(tmp_path, pkg):
     assert _memo_code(cache, dst) == _direct(dst) and len(calls) == 2  # each folder keeps its own memo file
     codememo.CodeMemo(cache, dst).path.write_text("{not json")
     assert _memo_code(cache, dst) == _direct(dst) and len(calls) == 3
+    m = codememo.CodeMemo(cache, dst)  # an entry whose hash is not a SHA-256 hex string is not trusted
+    doc = json.loads(m.path.read_text())
+    doc["stages"]["demo.lowpass"]["code"] = 5
+    m.path.write_text(json.dumps(doc))
+    assert _memo_code(cache, dst) == _direct(dst) and len(calls) == 4
 
 
 def test_racy_edit_is_not_memoised(tmp_path, pkg, monkeypatch):
