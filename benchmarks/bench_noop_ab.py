@@ -6,10 +6,11 @@ Usage::
 
 ``--before`` / ``--after`` are folders holding a ``gustcli`` package (e.g. ``git archive BASE | tar -x -C DIR``;
 ``--after`` defaults to this checkout), each run as ``python -m gustcli.cli`` with ``PYTHONPATH`` set to it.  Each
-repetition runs every campaign once with each tree, alternating, so both see the same machine load; the cache is
-shared (stage keys hold the code hash, so a tree whose stage code differs simply has its own entries -- build them
-first, each tree once: the first run of a tree is a build, not a no-op, and is not counted).  Every tree publishes to
-its own ``--out`` folder.  Printed per campaign and tree: the best wall time of ``--repeat`` runs with that run's CPU
+repetition runs every campaign once with each tree, alternating, so both see the same machine load.  Each tree gets
+its own hard-linked copy of ``--cache-dir`` (``cp -al``, beside it, removed afterwards): a shared cache would have
+each tree rewrite the other's index records on every run.  Stage keys hold the code hash, so a tree whose stage code
+differs needs its own entries: the first run of each tree brings them up to date and is not counted (it is a build
+where the cache lacks them, not a no-op).  Every tree publishes to its own ``--out`` folder.  Printed per campaign and tree: the best wall time of ``--repeat`` runs with that run's CPU
 time (user + system) and the median CPU, beside ``python -c pass`` timed in the same loop.  ``PYTHONDONTWRITEBYTECODE``
 is removed from the children's environment (a user's install caches bytecode).
 """
@@ -17,6 +18,7 @@ is removed from the children's environment (a user's install caches bytecode).
 import argparse
 import os
 import resource
+import shutil
 import statistics
 import subprocess
 import sys
@@ -54,22 +56,31 @@ def main(argv=None):
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(args.out or tmp)
 
+        src = Path(args.cache_dir).resolve()
+        caches = {t: src.parent / f".{src.name}.ab-{t}-{os.getpid()}" for t in trees}
+        for d in caches.values():
+            subprocess.run(["cp", "-al", str(src), str(d)], check=True)
+
         def cmd(tree, c):
             return [sys.executable, "-m", "gustcli.cli", "--quiet", "--project", args.project, "--cache-dir",
-                    args.cache_dir, "report", "--campaign", c, "--out", str(out / tree)]
-        envs = {t: {**env0, "PYTHONPATH": p} for t, p in trees.items()}
-        for c in camps:  # bring each tree's entries up to date and write its pages once (not timed)
-            for t in trees:
-                _time(cmd(t, c), envs[t], tmp)
-        rows = {(c, t): [] for c in camps for t in trees}
-        peer = []
-        load0 = os.getloadavg()
-        for _ in range(args.repeat):
-            peer.append(_time([sys.executable, "-c", "pass"], env0, tmp))
-            for c in camps:
+                    str(caches[tree]), "report", "--campaign", c, "--out", str(out / tree)]
+        try:
+            envs = {t: {**env0, "PYTHONPATH": p} for t, p in trees.items()}
+            for c in camps:  # bring each tree's entries up to date and write its pages once (not timed)
                 for t in trees:
-                    rows[(c, t)].append(_time(cmd(t, c), envs[t], tmp))
-        load1 = os.getloadavg()
+                    _time(cmd(t, c), envs[t], tmp)
+            rows = {(c, t): [] for c in camps for t in trees}
+            peer = []
+            load0 = os.getloadavg()
+            for _ in range(args.repeat):
+                peer.append(_time([sys.executable, "-c", "pass"], env0, tmp))
+                for c in camps:
+                    for t in trees:
+                        rows[(c, t)].append(_time(cmd(t, c), envs[t], tmp))
+            load1 = os.getloadavg()
+        finally:
+            for d in caches.values():
+                shutil.rmtree(d, ignore_errors=True)
     print(f"no-op `gustcli report --campaign X`, best of {args.repeat} (wall) with that run's CPU; load average "
           f"{load0[0]:.1f} before, {load1[0]:.1f} after; `python -c pass` best {min(peer)[0]:.3f} s wall")
     print(f"{'campaign':<10} | {'before wall [s]':>15} | {'before CPU [s]':>14} | {'after wall [s]':>14} | "
