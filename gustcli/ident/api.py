@@ -235,7 +235,7 @@ _SHORT_EXTRA = ("moesp-obs-states", "cva-obs-states")
 def identify_run(t, u, y, *, order="auto", max_delay=30, holdout=0.3, delays=None, pem=True,
                  max_order=10, seed=0, horizon=None, pem_max_iter=20, blas_threads=1,
                  strictly_proper=True, feedthrough=None, refine_delays=True, init="moesp",
-                 allow_unstable=False, dt_tolerance=1e-6, diagnostics=False):
+                 allow_unstable=False, dt_tolerance=1e-6, diagnostics=False, pem_compiled=False):
     """Identify a delayed discrete state-space model from one run.
 
     Parameters
@@ -319,6 +319,11 @@ def identify_run(t, u, y, *, order="auto", max_delay=30, holdout=0.3, delays=Non
         Also compute the validation fit with an estimated initial state, the
         fit from zero state and the noise ceiling (``info`` keys below; about
         0.1 s on 20 000 samples, so off by default for callers fitting many runs).
+    pem_compiled : bool
+        Run the PEM's recursions compiled (``compiled`` of
+        :func:`gustcli.ident.pem.pem_refine`: the same model to round-off, about 3x
+        faster per iteration, a one-time ~0.3 s numba import); for callers fitting many
+        long runs.
 
     Returns
     -------
@@ -357,7 +362,8 @@ def identify_run(t, u, y, *, order="auto", max_delay=30, holdout=0.3, delays=Non
         raise InputError(f"init must be one of {', '.join(_INITS)}; got {init!r}")
     with _blas_threads(blas_threads):
         return _identify(t, u, y, dt, order, max_delay, holdout, delays, pem, max_order, horizon,
-                         pem_max_iter, mode, bool(refine_delays), init, bool(allow_unstable), bool(diagnostics))
+                         pem_max_iter, mode, bool(refine_delays), init, bool(allow_unstable), bool(diagnostics),
+                         bool(pem_compiled))
 
 
 def _nk_to_delay(nk, mode):
@@ -542,7 +548,7 @@ def _refine_delays(mod, us, ys, lo, hi, nk, mode, max_delay):
 
 
 def _identify(t, u, y, dt, order, max_delay, holdout, delays, pem, max_order, horizon, pem_max_iter,
-              mode="no", refine=True, init="moesp", allow_unstable=False, diagnostics=False):
+              mode="no", refine=True, init="moesp", allow_unstable=False, diagnostics=False, compiled=False):
     """Body of :func:`identify_run` on validated arrays."""
     T, m = u.shape
     p = y.shape[1]
@@ -674,7 +680,7 @@ def _identify(t, u, y, dt, order, max_delay, holdout, delays, pem, max_order, ho
             entries.append((vfit(mod), st0, mod, fit_sub, None, False, tag))
             if pem:
                 try:
-                    cand, pem_info = pem_refine(mod, ue, ye, max_iter=pem_max_iter)
+                    cand, pem_info = pem_refine(mod, ue, ye, max_iter=pem_max_iter, compiled=compiled)
                     stable = bool(np.all(np.abs(cand.lam) < 1.0))
                     pem_info["stable"] = stable
                     if stable or allow_unstable:

@@ -371,16 +371,21 @@ def _linear_normal_equations(lam, pair, ct, u, y, feedthrough=True):
 def _factored_gram(sig, blocks, nb, ns, p, y):
     """``(P P^T, P y)`` for regressors ``P[r, q] = Coef[r, q] @ S`` given as signal and coefficient blocks.
 
-    ``sig``: list of real ``(k, T)`` signal blocks stacked into ``S`` (ns, T);
+    ``sig``: list of real ``(k, T)`` signal blocks stacked into ``S`` (ns, T), or ``S`` itself;
     ``blocks``: ``(row offset, rows, signal offset, coef (rows, p, k))``;
-    ``y``: (T, p).  ``P P^T = sum_q Coef_q (S S^T) Coef_q^T``.
+    ``y``: (T, p), or None when ``sig`` is an array ``[S; y^T]`` (ns + p, T) (one product gives
+    ``S S^T`` and ``S y``).  ``P P^T = sum_q Coef_q (S S^T) Coef_q^T``.
     """
-    S = np.vstack(sig)
+    S = sig if isinstance(sig, np.ndarray) else np.vstack(sig)
     Coef = np.zeros((nb, p, ns))
     for r0, nr, s0, C in blocks:
         Coef[r0:r0 + nr, :, s0:s0 + C.shape[2]] = C
-    SS = S @ S.T
-    Sy = S @ y  # (ns, p)
+    if y is None:
+        full = S @ S.T
+        SS, Sy = full[:ns, :ns], full[:ns, ns:]
+    else:
+        SS = S @ S.T
+        Sy = S @ y  # (ns, p)
     G = np.zeros((nb, nb))
     g = np.zeros(nb)
     for q in range(p):
@@ -390,19 +395,28 @@ def _factored_gram(sig, blocks, nb, ns, p, y):
     return G, g
 
 
-def _jacobian_gram(mod, u, r):
+def _jacobian_gram(mod, u, r, compiled=False):
     """``(J^T J, J^T r)`` of :func:`_jacobian_t` without forming the ``(ntheta, p T)`` Jacobian.
 
     Same factorisation as :func:`_linear_normal_equations`: per pair the rows are
     combinations of ``Re, Im`` of ``d xi/d mu``, the filtered inputs, ``xi`` and
     ``lam^k``; the ``ct`` rows act on one output each.  ``r`` is the residual
-    stacked output by output, shape (p T,).
+    stacked output by output, shape (p T,).  ``compiled``: the signals from
+    :func:`gustcli.ident.kernels.jacobian_signals` (one compiled loop per mode;
+    equal to round-off).
     """
     T, m = u.shape
     p = mod.ct.shape[0]
     uT = u.T
     jd = np.flatnonzero(ft_mask(mod.feedthrough, m))
     sig, blocks = [], []
+    if compiled:
+        from gustcli.ident.kernels import jacobian_signals
+
+        sig, row = jacobian_signals(mod, u, jd.size + 1 + p)
+        sig[row:row + jd.size] = uT[jd]
+        sig[row + jd.size] = 1.0
+        sig[row + jd.size + 1:] = r.reshape(p, T)  # the residual rows: S y from the same product as S S^T
     rr = ns = 0
     jm = np.arange(m)
     qp = np.arange(p)
@@ -410,12 +424,13 @@ def _jacobian_gram(mod, u, r):
         li = mod.lam[i]
         ci = mod.ct[:, i]
         if pr:
-            F = _filt(li, uT.astype(complex))  # (m, T): d xi / d bt_j
-            g = _powers(li, T)  # d xi / d xi0
-            xi = mod.bt[i] @ F + mod.xi0[i] * g
-            dxi = li * _filt(li, xi)  # d xi / d mu, mu = log lam
-            sig += [dxi.real[None], dxi.imag[None], F.real, F.imag, xi.real[None], xi.imag[None],
-                    g.real[None], g.imag[None]]
+            if not compiled:
+                F = _filt(li, uT.astype(complex))  # (m, T): d xi / d bt_j
+                g = _powers(li, T)  # d xi / d xi0
+                xi = mod.bt[i] @ F + mod.xi0[i] * g
+                dxi = li * _filt(li, xi)  # d xi / d mu, mu = log lam
+                sig += [dxi.real[None], dxi.imag[None], F.real, F.imag, xi.real[None], xi.imag[None],
+                        g.real[None], g.imag[None]]
             k = 2 * m + 6
             nr = 2 + 2 * m + 2 * p + 2
             a, b = ci.real, ci.imag
@@ -432,13 +447,14 @@ def _jacobian_gram(mod, u, r):
             C[o, :, k - 2], C[o, :, k - 1] = 2 * a, -2 * b  # Re xi0
             C[o + 1, :, k - 2], C[o + 1, :, k - 1] = -2 * b, -2 * a  # Im xi0
         else:
-            lr = li.real
             cr = ci.real
-            F = _filt(lr, uT)
-            g = _powers(lr, T).real
-            xi = mod.bt[i].real @ F + mod.xi0[i].real * g
-            dxi = _filt(lr, xi)
-            sig += [dxi[None], F, xi[None], g[None]]
+            if not compiled:
+                lr = li.real
+                F = _filt(lr, uT)
+                g = _powers(lr, T).real
+                xi = mod.bt[i].real @ F + mod.xi0[i].real * g
+                dxi = _filt(lr, xi)
+                sig += [dxi[None], F, xi[None], g[None]]
             k = m + 3
             nr = 1 + m + p + 1
             C = np.zeros((nr, p, k))
@@ -450,18 +466,20 @@ def _jacobian_gram(mod, u, r):
         rr += nr
         ns += k
     if jd.size:
-        sig.append(uT[jd])
+        if not compiled:
+            sig.append(uT[jd])
         C = np.zeros((p * jd.size, p, jd.size))
         for q in range(p):
             C[q * jd.size + np.arange(jd.size), q, np.arange(jd.size)] = 1.0
         blocks.append((rr, p * jd.size, ns, C))
         rr += p * jd.size
         ns += jd.size
-    sig.append(np.ones((1, T)))
+    if not compiled:
+        sig.append(np.ones((1, T)))
     C = np.zeros((p, p, 1))
     C[qp, qp, 0] = 1.0
     blocks.append((rr, p, ns, C))
-    return _factored_gram(sig, blocks, rr + p, ns + 1, p, r.reshape(p, T).T)
+    return _factored_gram(sig, blocks, rr + p, ns + 1, p, None if compiled else r.reshape(p, T).T)
 
 
 def _unpack_linear(theta, pair, m, p, feedthrough=True):
@@ -768,7 +786,7 @@ def _optimise(solver, resid, jac_t, th0, max_iter, ftol, normal=None):
     return res.x, float(res.cost), int(res.njev or 0), int(res.nfev), str(res.message)
 
 
-def pem_refine(mod, u, y, *, max_iter=20, ftol=1e-6, solver="normal"):
+def pem_refine(mod, u, y, *, max_iter=20, ftol=1e-6, solver="normal", compiled=False):
     """Refine a modal model by minimising the simulation error (OE-PEM).
 
     Minimises ``sum_k ||y[k] - yhat[k; theta]||^2`` over all modal parameters
@@ -795,6 +813,11 @@ def pem_refine(mod, u, y, *, max_iter=20, ftol=1e-6, solver="normal"):
     solver : {"normal", "scipy"}
         ``"normal"``: :func:`_levenberg_marquardt`; ``"scipy"``:
         ``scipy.optimize.least_squares(method="lm")`` with the same Jacobian.
+    compiled : bool
+        Residual simulations and Jacobian signals by the compiled recursions of
+        :mod:`gustcli.ident.kernels` (numba; the same sums in sequential order, equal to
+        round-off; worth its ~0.3 s import on long records or many fits).  False: NumPy
+        (:func:`gustcli.ident.recursion.first_order`).
 
     Returns
     -------
@@ -816,15 +839,21 @@ def pem_refine(mod, u, y, *, max_iter=20, ftol=1e-6, solver="normal"):
     ft = mod.feedthrough
     yv = y.T.reshape(-1)
 
-    def resid(th):
-        mm = _unpack(th, pair, m, p, ft)
-        return simulate_modal(mm, u).T.reshape(-1) - yv
+    if compiled:
+        from gustcli.ident import kernels
+
+        def resid(th):
+            return kernels.simulate(_unpack(th, pair, m, p, ft), u).reshape(-1) - yv
+    else:
+        def resid(th):
+            mm = _unpack(th, pair, m, p, ft)
+            return simulate_modal(mm, u).T.reshape(-1) - yv
 
     def jac_t(th):
         return _jacobian_t(_unpack(th, pair, m, p, ft), u)
 
     def normal(th, r):
-        return _jacobian_gram(_unpack(th, pair, m, p, ft), u, r)
+        return _jacobian_gram(_unpack(th, pair, m, p, ft), u, r, compiled)
 
     th0 = _pack(mod)
     r0 = resid(th0)

@@ -80,7 +80,8 @@ def identify(params, inputs, ctx):
         m = identify_run(t_all[i], np.asfortranarray(u_all[i]), np.asfortranarray(y_all[i]),
                          order=int(params.get("order", 4)),
                          holdout=float(params.get("holdout", 0.3)), delays=params.get("delays", [0, 0, 0]),
-                         pem=bool(params.get("pem", True)), pem_max_iter=int(params.get("pem_max_iter", 20)))
+                         pem=bool(params.get("pem", True)), pem_max_iter=int(params.get("pem_max_iter", 20)),
+                         pem_compiled=True)  # 181 long records: the compiled recursions pay their import
         for key in ("A", "B", "C", "D", "u_mean", "y_mean", "fit"):
             out[key].append(np.asarray(getattr(m, key), dtype=float))
         out["delay"].append(np.asarray(m.delay, dtype=np.int64))
