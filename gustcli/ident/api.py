@@ -671,11 +671,11 @@ def _identify(t, u, y, dt, order, max_delay, holdout, delays, pem, max_order, ho
 
         def vfit(mm):
             with np.errstate(over="ignore", invalid="ignore"):
-                fv = float(np.mean(fit_percent(yk[val], simulate_modal(mm, ud)[val])))
+                fv = float(np.mean(fit_percent(yk[val], simulate_modal(mm, ud, compiled)[val])))
             return fv if np.isfinite(fv) else -np.inf
 
         for tag, mod in cands:
-            fit_sub = fit_percent(yk[val], simulate_modal(mod, ud)[val])
+            fit_sub = fit_percent(yk[val], simulate_modal(mod, ud, compiled)[val])
             st0 = bool(np.all(np.abs(mod.lam) < 1.0))
             entries.append((vfit(mod), st0, mod, fit_sub, None, False, tag))
             if pem:
@@ -726,7 +726,7 @@ def _identify(t, u, y, dt, order, max_delay, holdout, delays, pem, max_order, ho
         raise IdentificationError(f"identified model is unstable (max |pole| = {np.abs(mod.lam).max():.6f})")
 
     with np.errstate(over="ignore", invalid="ignore"):
-        yhat = simulate_modal(mod, ud)
+        yhat = simulate_modal(mod, ud, compiled)
         fit = fit_percent(yk[val], yhat[val])
         fit_est = fit_percent(yk[:n_est], yhat[:n_est])
     A, Bs, Cs, Ds, x0 = modal_to_ss(mod)

@@ -554,7 +554,7 @@ def _simulate_modes(mod, u):
     return xi
 
 
-def simulate_modal(mod, u):
+def simulate_modal(mod, u, compiled=False):
     """Simulate a :class:`ModalModel` from its initial state ``xi0``.
 
     Parameters
@@ -562,11 +562,17 @@ def simulate_modal(mod, u):
     mod : ModalModel
     u : ndarray, shape (T, m)
         Delay-shifted inputs.
+    compiled : bool
+        The compiled recursion (:func:`gustcli.ident.kernels.simulate`; equal to round-off).
 
     Returns
     -------
     y : ndarray, shape (T, p)
     """
+    if compiled:
+        from gustcli.ident import kernels
+
+        return kernels.simulate(mod, u).T
     xi = _simulate_modes(mod, u)
     fac = np.where(mod.pair, 2.0, 1.0)
     y = ((mod.ct * fac[None]) @ xi).real.T + mod.off[None]
