@@ -237,3 +237,19 @@ def test_toy_report_has_one_table_numbered_one(tmp_path):
     out = build_toy_report({}, {"metrics": Table(metrics, kind="metrics"), "runs": runs}, ctx)
     html = out["html"].data.decode("utf-8")
     assert re.findall(r"Table (\d+)\.</span>", html) == ["1"]
+
+
+# --- bound: output selection ------------------------------------------------------------------------------------
+
+def test_bound_outputs_by_name_prefixed_name_or_index_within_the_set():
+    """Outputs of a 2-output set: 'cS', 'y_cS' and '1' are row 1; index 2 is past the last output (refused)."""
+    from gustcli.stages.bound import _output_rows
+
+    a = {"outputs": np.array(["cD", "cS"])}
+    assert _output_rows(a, None) == [0, 1]
+    assert _output_rows(a, ["cS"]) == _output_rows(a, ["y_cS"]) == _output_rows(a, [1]) == [1]
+    assert _output_rows(a, ["1", "cD"]) == [1, 0]
+    with pytest.raises(InputError, match="no output '2' in the model set; expected one of cD, cS"):
+        _output_rows(a, [2])
+    with pytest.raises(InputError, match="named twice"):
+        _output_rows(a, ["cD", 0])
