@@ -253,3 +253,15 @@ def test_bound_outputs_by_name_prefixed_name_or_index_within_the_set():
         _output_rows(a, [2])
     with pytest.raises(InputError, match="named twice"):
         _output_rows(a, ["cD", 0])
+
+
+def test_bound_f_min_at_nyquist_is_named_even_under_a_tiny_memory_limit(monkeypatch):
+    """f_min at Nyquist is the user's mistake: the error names f_min, not a grid size (no size is checked for a
+    grid that cannot exist)."""
+    from gustcli.stages.bound import bound_arrays
+    from tests.unit.test_mutation_killers import _first_order_set
+
+    ms = _first_order_set([1.0, 1.2])
+    monkeypatch.setenv("GUSTCLI_MAX_BYTES", "1")
+    with pytest.raises(InputError, match="f_min"):
+        bound_arrays(ms, f_min=0.5 / float(ms.arrays["dt"]))
