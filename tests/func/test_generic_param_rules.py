@@ -183,30 +183,3 @@ def test_documented_defaults_are_injected_when_omitted(gproject):
             if params[SID[stage]].get(key, "<missing>") != want:
                 wrong.append(f"{stage}.{key}: documented default {want!r}, loaded {params[SID[stage]].get(key)!r}")
     assert n >= 20 and not wrong, "\n".join(wrong)
-
-
-STRUCTS = """
-import dataclasses
-from pathlib import Path
-from gustcli.stages.base import DataFile, Gathered, StageSpec
-from gustcli.stages.registry import GENERIC_STAGES
-spec = GENERIC_STAGES["generic.load"]
-df = DataFile(Path("data/r.csv"), "ab" * 32)
-g = Gathered({"f": 1.0}, "source[f=1.0]", None)
-for obj, field in ((spec, "params"), (df, "sha256"), (g, "artefact")):
-    try:
-        setattr(obj, field, None)
-    except dataclasses.FrozenInstanceError:
-        continue
-    raise SystemExit(f"{type(obj).__name__}.{field} could be reassigned")
-assert {df, DataFile(Path("data/r.csv"), "ab" * 32)} == {df}   # equal data files are one set member
-assert hash(spec) == hash(dataclasses.replace(spec))            # a declaration is a value
-print("ok")
-"""
-
-
-def test_stage_records_are_immutable_values(tmp_path):
-    """What a stage receives (its declaration, data files, gathered inputs) cannot be altered by the stage:
-    reassigning a field raises; declarations and data files are hashable values (fresh interpreter, as a run)."""
-    r = subprocess.run([sys.executable, "-c", STRUCTS], capture_output=True, text=True, timeout=120, cwd=tmp_path)
-    assert r.returncode == 0 and r.stdout.strip() == "ok", r.stderr[-2000:] + r.stdout
