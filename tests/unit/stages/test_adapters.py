@@ -13,6 +13,7 @@ import pandas as pd
 import pytest
 from scipy import signal
 
+import gustcli.report.figures  # noqa: F401  (matplotlib loads at collection, not inside the report test)
 from gustcli.errors import InputError
 from gustcli.stages.feedback import Plant, controller_from_arrays
 
