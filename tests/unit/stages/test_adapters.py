@@ -13,7 +13,6 @@ import pandas as pd
 import pytest
 from scipy import signal
 
-import gustcli.report.figures  # noqa: F401  (matplotlib loads at collection, not inside the report test)
 from gustcli.errors import InputError
 from gustcli.stages.feedback import Plant, controller_from_arrays
 
@@ -220,11 +219,18 @@ def test_generic_report_passes_the_bound_when_there_is_one():
     assert _inputs(base).bound is None  # a single model: no bound input, no bound figure
 
 
-def test_toy_report_has_one_table_numbered_one(tmp_path):
-    """The demo page has one table; tables are numbered from 1 in the page (report.model.ReportTable.number)."""
+def test_toy_report_has_one_table_numbered_one(tmp_path, monkeypatch):
+    """The demo page has one table; tables are numbered from 1 in the page (report.model.ReportTable.number).
+    The time-history plot is replaced by a blank figure: drawing it is tested elsewhere and is not at issue."""
     import re
 
     from gustcli.artefacts import Table
+    from gustcli.report import figures
+    from gustcli.report.model import Figure
+
+    blank = '<svg xmlns="http://www.w3.org/2000/svg" viewBox="0 0 10 10"></svg>'
+    monkeypatch.setattr(figures, "time_history", lambda t, series, markers=None, *, number, caption, paper_ref="",
+                        alt="", **kw: Figure(number=number, caption=caption, paper_ref=paper_ref, alt=alt, svg=blank))
     from gustcli.stages.base import Gathered, StageContext
     from gustcli.stages.reporting import build_toy_report
 
