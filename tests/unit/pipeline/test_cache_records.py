@@ -246,7 +246,7 @@ def test_lock_wait_names_the_holder_and_since_when(tmp_path):
         assert f"pid {proc.pid}" in said[0] and "since 20" in said[0] and "waiting for me" in said[0], said
         assert "got" not in box  # a stopped holder still holds it
         os.kill(proc.pid, signal.SIGCONT)
-        th.join(10)
+        th.join(60)  # generous: the holder must be scheduled, finish its block and exit (loaded CI machines)
         assert "got" in box
     finally:
         proc.kill()
