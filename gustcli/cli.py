@@ -129,7 +129,7 @@ class _Progress:
         width = 24
         fill = int(width * done / max(total, 1))
         instance_id = _esc(instance_id)
-        line = (f"\r[{'#' * fill}{'.' * (width - fill)}] {done}/{total} {state:>7} {instance_id[:48]:<48} "
+        line = (f"\r[{'#' * fill}{'.' * (width - fill)}] {done}/{total} {state:>7} {instance_id[:60]:<60} "
                 f"{self._time() - self.t0:6.1f}s")
         sys.stderr.write(line)
         sys.stderr.flush()
@@ -166,29 +166,42 @@ def _run_options(f):
     return f
 
 
-def _do_run(state, name, *, until=None, force=False, jobs=1, executor=None, scheduler=None, reduced=False):
+def _do_run(state, name, **kw):
+    campaign, cache, result = _do_runs(state, [name], **kw)[0]
+    return campaign, cache, result
+
+
+def _do_runs(state, names, *, until=None, force=False, jobs=1, executor=None, scheduler=None, reduced=False):
+    """Bring the campaigns ``names`` up to date as one graph on one executor: ``[(campaign, cache, result)]``.
+
+    Every campaign file is loaded (and refused, exit 2) before anything runs.
+    """
     from .pipeline.campaign import load_campaign
     from .pipeline.executors import make_executor
-    from .pipeline.runner import run_campaign
+    from .pipeline.runner import run_campaigns
 
-    campaign = load_campaign(state.root(), name, reduced=reduced)
-    cache = state.cache()
+    root = state.root()
+    campaigns = [load_campaign(root, n, reduced=reduced) for n in names]
+    caches = [state.cache() for _ in names]
     progress = _Progress(state.quiet)
     try:
         ex = make_executor(executor, jobs, scheduler, verbose=state.verbose)
-        result = run_campaign(campaign, cache, until=until, force=force, executor=ex, progress=progress)
+        results = run_campaigns(list(zip(campaigns, caches)), until=until, force=force, executor=ex,
+                                progress=progress)
     finally:
         progress.close()
-    for w in result.warnings:
-        click.echo(_esc(f"warning: {w}"), err=True)
+    for name, result in zip(names, results):
+        for w in result.warnings:
+            click.echo(_esc(f"warning: {name}: {w}" if len(names) > 1 else f"warning: {w}"), err=True)
     if not state.quiet:
-        if result.ran:
-            click.echo(_esc(f"{name}: ran {len(result.ran)} of {len(result.instances)} instance(s), reused "
-                            f"{len(result.reused)} ({result.wall_s:.1f} s)"), err=True)
-        else:
-            click.echo(_esc(f"{name}: everything up to date, nothing to run ({len(result.instances)} instance(s))"),
-                       err=True)
-    return campaign, cache, result
+        for name, result in zip(names, results):
+            if result.ran:
+                click.echo(_esc(f"{name}: ran {len(result.ran)} of {len(result.instances)} instance(s), reused "
+                                f"{len(result.reused)} ({result.wall_s:.1f} s)"), err=True)
+            else:
+                click.echo(_esc(f"{name}: everything up to date, nothing to run ({len(result.instances)} "
+                                "instance(s))"), err=True)
+    return list(zip(campaigns, caches, results))
 
 
 @cli.command("campaigns")
@@ -267,11 +280,10 @@ def report_cmd(state, name, all_, out, strict, force, jobs, executor, scheduler,
         names = [n for n in names if n != "demo"] + (["demo"] if "demo" in names else [])
     # every campaign is brought up to date and its report derived before anything is published,
     # so an error in one (exit 2 or 1) leaves every report directory as it was
-    pending = []
-    for n in names:
-        campaign, cache, result = _do_run(state, n, force=force, jobs=jobs, executor=executor,
-                                          scheduler=scheduler, reduced=reduced)
-        pending.append(prepare_report(campaign, cache, result, Path(out)))
+    # (with --all as one graph on one executor, so -j N keeps its workers busy across campaigns)
+    built = _do_runs(state, names, force=force, jobs=jobs, executor=executor, scheduler=scheduler,
+                     reduced=reduced)
+    pending = [prepare_report(campaign, cache, result, Path(out)) for campaign, cache, result in built]
     failed_checks = []
     for n, p in zip(names, pending):
         path, headline, checks = commit_report(p)

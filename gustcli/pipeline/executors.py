@@ -146,7 +146,7 @@ class SerialExecutor:
     name = "serial"
 
     def __init__(self, jobs=1):
-        self.jobs = 1
+        self.jobs = self.slots = 1
 
     def submit(self, task):
         import threading
@@ -173,24 +173,55 @@ class SerialExecutor:
     def wait_any(self, futures):
         return [f for f in futures if f.done()] or list(futures)[:1]
 
-    def close(self):
+    def close(self, abort=False):
         pass
 
 
+def _worker_init():
+    """Process-pool worker start: Ctrl-C is the client's to handle (it stops the workers itself, at once),
+    so a worker neither dies with a traceback of its own nor turns a stage's work into a KeyboardInterrupt."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 class ProcessExecutor:
-    """A local process pool (``-j N``), spawn context for clean workers."""
+    """A local process pool (``-j N``), spawn context for clean workers, started on first use.
+
+    While the pool is not up, :meth:`can_inline` is true and the runner may compute a lone instance (nothing
+    else ready or running) in this process instead (:meth:`submit_inline`, the serial executor's path): a
+    campaign that is one chain of instances then never pays the pool's start-up, and one that fans out
+    starts the pool when two instances can first run at once.  The pool is started once per run, for every
+    campaign of it.  On an error or Ctrl-C, :meth:`close` with ``abort`` terminates the workers instead of
+    waiting for their instances (the cache stays consistent: manifests are written last, temporaries swept).
+    """
 
     name = "process"
 
     def __init__(self, jobs):
+        self.jobs = self.slots = jobs
+        self.pool = None
+        self.pool_starts = 0
+        self._inline = SerialExecutor()
+
+    def _start(self):
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
-        self.jobs = jobs
-        self.pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"))
+        if self.pool is None:
+            self.pool_starts += 1
+            self.pool = ProcessPoolExecutor(max_workers=self.jobs, mp_context=mp.get_context("spawn"),
+                                            initializer=_worker_init)
+        return self.pool
+
+    def can_inline(self):
+        return self.pool is None
+
+    def submit_inline(self, task):
+        return self._inline.submit(task)
 
     def submit(self, task):
-        return self.pool.submit(execute_instance, task)
+        return self._start().submit(execute_instance, task)
 
     def wait_any(self, futures):
         from concurrent.futures import FIRST_COMPLETED, wait
@@ -198,8 +229,15 @@ class ProcessExecutor:
         done, _ = wait(futures, return_when=FIRST_COMPLETED)
         return list(done)
 
-    def close(self):
+    def close(self, abort=False):
+        if self.pool is None:
+            return
+        if abort:
+            # ProcessPoolExecutor has no public way to stop running calls; its worker processes are ours
+            for proc in list(getattr(self.pool, "_processes", {}).values()):
+                proc.terminate()
         self.pool.shutdown(wait=True, cancel_futures=True)
+        self.pool = None
 
 
 CONNECT_TIMEOUT_S = 10.0
@@ -646,7 +684,7 @@ class DaskExecutor:
             finished.append(h)
         return finished
 
-    def close(self):
+    def close(self, abort=False):
         self._scattered.clear()
         self.client.close()
         if self.cluster is not None:

@@ -17,7 +17,7 @@ from .closure import closure_hash, stage_closure
 from .campaign import resolve_data_path
 from .graph import build_graph
 
-__all__ = ["RunResult", "run_campaign", "campaign_status", "upstream_closure"]
+__all__ = ["RunResult", "run_campaign", "run_campaigns", "campaign_status", "upstream_closure"]
 
 _file_hash_memo = {}
 
@@ -177,7 +177,7 @@ def run_campaign(campaign, cache, *, until=None, force=False, executor=None, pro
     force : bool
         Recompute even up-to-date instances.
     executor : object, optional
-        From :func:`gustcli.pipeline.executors.make_executor`; serial if None.
+        From :func:`gustcli.pipeline.executors.make_executor`; serial if None.  Closed at the end.
     progress : callable, optional
         ``progress(done, total, instance_id, state)``.
 
@@ -185,71 +185,206 @@ def run_campaign(campaign, cache, *, until=None, force=False, executor=None, pro
     -------
     RunResult
     """
+    return run_campaigns([(campaign, cache)], until=until, force=force, executor=executor, progress=progress)[0]
+
+
+#: Cost of an instance with no recorded wall time, in seconds (the critical-path estimate counts such an
+#: instance as one unit, so on a cold cache the priority is the longest remaining chain of instances).
+DEFAULT_COST_S = 1.0
+#: Above this many instances the previous wall times are not read (one small file each); unit costs are used.
+MAX_COST_LOOKUPS = 5000
+
+
+class _Job:
+    """One campaign of a (multi-campaign) run: its graph, the instances still waiting, and its result."""
+
+    def __init__(self, k, campaign, cache, until):
+        self.k, self.campaign, self.cache = k, campaign, cache
+        self.instances = build_graph(campaign, until)
+        self.index = {i.id: i for i in self.instances}
+        self.result = RunResult(self.instances, {})
+        self.unmet = {i.id: len(set(i.upstream)) for i in self.instances}
+        self.dependents = {i.id: [] for i in self.instances}
+        for inst in self.instances:
+            for u in set(inst.upstream):
+                self.dependents[u].append(inst.id)
+        self.registry_docs = {st.uses: STAGES[st.uses].doc for st in campaign.stages.values()}
+        self.finished_at = None
+
+    def label(self, inst, many):
+        return f"{self.campaign.name}: {inst.id}" if many else inst.id
+
+
+def _previous_cost(job, inst, names):
+    """Wall time [s] of the instance's last recorded run (its manifest, even if now stale), else None."""
+    rec = job.cache.last_record(job.campaign.name, inst.id, names)
+    if not rec or not isinstance(rec.get("key"), str):
+        return None
+    try:
+        man = job.cache.load_manifest(rec["key"], verify=False)
+    except GustError:
+        return None
+    wall = man.get("wall_s") if isinstance(man, dict) else None
+    return float(wall) if isinstance(wall, (int, float)) and wall >= 0 else None
+
+
+def _priorities(jobs, parallel):
+    """Heap priority of every instance: ``{(job k, instance id): tuple}``, smaller runs first.
+
+    Serial runs keep the declaration order, campaign by campaign.  Parallel runs put the instance with the
+    longest remaining path first (critical path, list scheduling): its own cost plus the longest cost chain
+    of its dependents, with costs from the instances' previous wall times where the cache has them and
+    :data:`DEFAULT_COST_S` otherwise; ties go to the campaign order, then the declaration order.
+    """
+    prio = {}
+    lookups = sum(len(j.instances) for j in jobs) <= MAX_COST_LOOKUPS
+    for j in jobs:
+        if not parallel:
+            prio.update({(j.k, inst.id): (j.k, n) for n, inst in enumerate(j.instances)})
+            continue
+        names = j.cache.record_names(j.campaign.name) if lookups else set()
+        rem = {}
+        for inst in reversed(j.instances):  # build_graph's order is topological: dependents come later
+            cost = (_previous_cost(j, inst, names) if lookups else None) or DEFAULT_COST_S
+            rem[inst.id] = cost + max((rem[d] for d in j.dependents[inst.id]), default=0.0)
+        for n, inst in enumerate(j.instances):
+            prio[(j.k, inst.id)] = (-rem[inst.id], j.k, n)
+    return prio
+
+
+def _name_campaign(exc, job, many):
+    """Prefix a gustcli error of a multi-campaign run with the campaign it came from (once)."""
+    if many and isinstance(exc, GustError) and exc.args and isinstance(exc.args[0], str):
+        prefix = f"campaign {job.campaign.name}: "
+        if not exc.args[0].startswith(prefix):
+            exc.args = (prefix + exc.args[0], *exc.args[1:])
+    return exc
+
+
+def run_campaigns(runs, *, until=None, force=False, executor=None, progress=None):
+    """Bring several campaigns up to date as ONE dependency graph on one executor.
+
+    Every instance of every campaign is scheduled together, so ``-j N`` keeps its workers busy across
+    campaigns (a campaign's serial tail overlaps the next one's work) and the worker pool starts once.
+    Each instance is keyed and computed exactly as in a run of its campaign alone (same task, same key,
+    same bytes); only the order differs (:func:`_priorities`).
+
+    Parameters
+    ----------
+    runs : list of (Campaign, Cache)
+    until : str, optional
+        Stop after this stage (single campaign only).
+    force : bool
+    executor : object, optional
+        Serial if None; closed at the end (its workers stopped at once on an error or Ctrl-C).
+    progress : callable, optional
+        ``progress(done, total, label, state)``; ``label`` is ``"campaign: instance"`` when several
+        campaigns run.
+
+    Returns
+    -------
+    list of RunResult
+        One per campaign, in the order given; ``wall_s`` is from the start to that campaign's last instance.
+
+    Raises
+    ------
+    GustError
+        The first stage error; with several campaigns its message starts ``campaign NAME:``.
+    """
     from .executors import SerialExecutor
 
     t0 = time.perf_counter()
-    cache.sweep_stale_temporaries()
     executor = executor or SerialExecutor()
-    instances = build_graph(campaign, until)
-    index = {i.id: i for i in instances}
-    result = RunResult(instances, {})
-    running = {}
-    total = len(instances)
-    # Kahn's algorithm with the declaration order as priority: O(n log n) in the number of instances.
-    order = {inst.id: k for k, inst in enumerate(instances)}
-    unmet = {inst.id: len(set(inst.upstream)) for inst in instances}
-    dependents = {inst.id: [] for inst in instances}
-    for inst in instances:
-        for u in set(inst.upstream):
-            dependents[u].append(inst.id)
-    ready = [order[i.id] for i in instances if unmet[i.id] == 0]
+    many = len(runs) > 1
+    try:
+        if until is not None and many:
+            raise GustError("--until applies to one campaign, not several")
+        jobs = []
+        for k, (campaign, cache) in enumerate(runs):
+            cache.sweep_stale_temporaries()
+            jobs.append(_Job(k, campaign, cache, until))
+    except BaseException:
+        executor.close()
+        raise
+    prio = _priorities(jobs, getattr(executor, "jobs", 1) > 1)
+    total = sum(len(j.instances) for j in jobs)
+    done = [0]
+    ready = [(prio[(j.k, i.id)], j.k, i.id) for j in jobs for i in j.instances if j.unmet[i.id] == 0]
     heapq.heapify(ready)
+    running = {}
 
-    def finish(inst, man, hashes, code, reused):
+    def finish(job, inst, man, hashes, code, reused):
         man = dict(man)
         man.pop("reused", None)
+        result = job.result
         result.manifests[inst.id] = man
-        for d in dependents[inst.id]:
-            unmet[d] -= 1
-            if unmet[d] == 0:
-                heapq.heappush(ready, order[d])
+        for d in job.dependents[inst.id]:
+            job.unmet[d] -= 1
+            if job.unmet[d] == 0:
+                heapq.heappush(ready, (prio[(job.k, d)], job.k, d))
         (result.reused if reused else result.ran).append(inst.id)
-        cache.write_record(campaign.name, inst.id, {"key": man["key"], "uses": inst.uses, "params": inst.params,
-                                                    "inputs": hashes, "code": code})
+        job.cache.write_record(job.campaign.name, inst.id, {"key": man["key"], "uses": inst.uses,
+                                                            "params": inst.params, "inputs": hashes, "code": code})
+        done[0] += 1
+        if len(result.manifests) == len(job.instances):
+            job.finished_at = time.perf_counter()
         if progress:
-            progress(len(result.manifests), total, inst.id, "reused" if reused else "ran")
+            progress(done[0], total, job.label(inst, many), "reused" if reused else "ran")
 
+    def task_of(job, inst, hashes, specs, code, key):
+        campaign = job.campaign
+        task = {
+            "cache_dir": str(job.cache.root), "key": key, "uses": inst.uses, "stage": inst.stage,
+            "instance_id": inst.id, "params": inst.params, "row": inst.row, "inputs": specs,
+            "code": code, "force": force, "campaign": campaign.meta, "published": campaign.published,
+            "doc": campaign.doc, "registry_docs": job.registry_docs,
+        }
+        if STAGES[inst.uses].context:
+            task["manifests"] = [job.result.manifests[u] for u in upstream_closure(inst, job.index)]
+        return task
+
+    failed = True
     try:
+        # at most `slots` instances are handed to the executor at once (a process pool runs what it is given
+        # first come, first served, so the priority must be applied here); None: everything ready (Dask,
+        # whose scheduler keeps its own queue)
+        slots = getattr(executor, "slots", None)
         while ready or running:
-            while ready:
-                inst = instances[heapq.heappop(ready)]
-                hashes, specs = _resolve(campaign, inst, result.manifests)
-                code, key = _key_parts(campaign, inst, hashes)
+            while ready and (slots is None or len(running) < slots):
+                _, k, iid = heapq.heappop(ready)
+                job = jobs[k]
+                inst = job.index[iid]
+                try:
+                    hashes, specs = _resolve(job.campaign, inst, job.result.manifests)
+                    code, key = _key_parts(job.campaign, inst, hashes)
+                except GustError as exc:
+                    raise _name_campaign(exc, job, many)
+                cache = job.cache
                 if not force:
                     man = cache.load_manifest(key, outputs=STAGES[inst.uses].outputs)
                     if man is not None:
-                        finish(inst, man, hashes, code, True)
+                        finish(job, inst, man, hashes, code, True)
                         continue
-                    rec = cache.last_record(campaign.name, inst.id)
+                    rec = cache.last_record(job.campaign.name, inst.id)
                     if rec is not None and rec.get("key") == key and not cache.manifest_path(key).exists():
                         cache.warnings.append(f"cache manifest of {inst.id} ({key[:12]}) is missing; recomputing")
-                task = {
-                    "cache_dir": str(cache.root), "key": key, "uses": inst.uses, "stage": inst.stage,
-                    "instance_id": inst.id, "params": inst.params, "row": inst.row, "inputs": specs,
-                    "code": code, "force": force, "campaign": campaign.meta, "published": campaign.published,
-                    "doc": campaign.doc,
-                    "registry_docs": {st.uses: STAGES[st.uses].doc for st in campaign.stages.values()},
-                }
-                if STAGES[inst.uses].context:
-                    task["manifests"] = [result.manifests[u] for u in upstream_closure(inst, index)]
+                task = task_of(job, inst, hashes, specs, code, key)
                 if progress:
-                    progress(len(result.manifests), total, inst.id, "running")
-                running[executor.submit(task)] = (inst, hashes, code)
+                    progress(done[0], total, job.label(inst, many), "running")
+                # a lone instance with nothing else to do runs in this process while no pool is up yet:
+                # a chain of single instances (prbs) never pays the pool's start-up
+                inline = not running and not ready and getattr(executor, "can_inline", lambda: False)()
+                fut = executor.submit_inline(task) if inline else executor.submit(task)
+                running[fut] = (job, inst, hashes, code)
             if running:
                 for fut in executor.wait_any(list(running)):
-                    inst, hashes, code = running.pop(fut)
-                    man = fut.result()  # re-raises the stage's error
-                    finish(inst, man, hashes, code, bool(man.get("reused")))
+                    job, inst, hashes, code = running.pop(fut)
+                    try:
+                        man = fut.result()  # re-raises the stage's error
+                    except GustError as exc:
+                        raise _name_campaign(exc, job, many)
+                    finish(job, inst, man, hashes, code, bool(man.get("reused")))
+        failed = False
     except BaseException:
         for fut in running:
             try:
@@ -258,11 +393,25 @@ def run_campaign(campaign, cache, *, until=None, force=False, executor=None, pro
                 pass
         raise
     finally:
-        executor.close()
-        cache.save_verified()
-        result.warnings = list(cache.warnings)
-    result.wall_s = time.perf_counter() - t0
-    if len(result.manifests) != total:  # never a silently missing instance
-        missing = [i.id for i in instances if i.id not in result.manifests]
-        raise GustError(f"run ended with {len(missing)} instance(s) not computed: {', '.join(missing[:5])}")
-    return result
+        try:
+            executor.close(abort=failed) if failed and _accepts_abort(executor) else executor.close()
+        finally:
+            for j in jobs:
+                j.cache.save_verified()
+                j.result.warnings = list(j.cache.warnings)
+    for j in jobs:
+        j.result.wall_s = (j.finished_at or time.perf_counter()) - t0
+        if len(j.result.manifests) != len(j.instances):  # never a silently missing instance
+            missing = [i.id for i in j.instances if i.id not in j.result.manifests]
+            raise _name_campaign(GustError(f"run ended with {len(missing)} instance(s) not computed: "
+                                           f"{', '.join(missing[:5])}"), j, many)
+    return [j.result for j in jobs]
+
+
+def _accepts_abort(executor):
+    import inspect
+
+    try:
+        return "abort" in inspect.signature(executor.close).parameters
+    except (TypeError, ValueError):
+        return False
