@@ -195,9 +195,11 @@ def _do_runs(state, names, *, until=None, force=False, jobs=1, executor=None, sc
             click.echo(_esc(f"warning: {name}: {w}" if len(names) > 1 else f"warning: {w}"), err=True)
     if not state.quiet:
         for name, result in zip(names, results):
+            # several campaigns share the workers: say when each was complete, not how long it took alone
+            when = f"done {result.wall_s:.1f} s into the run" if len(names) > 1 else f"{result.wall_s:.1f} s"
             if result.ran:
                 click.echo(_esc(f"{name}: ran {len(result.ran)} of {len(result.instances)} instance(s), reused "
-                                f"{len(result.reused)} ({result.wall_s:.1f} s)"), err=True)
+                                f"{len(result.reused)} ({when})"), err=True)
             else:
                 click.echo(_esc(f"{name}: everything up to date, nothing to run ({len(result.instances)} "
                                 "instance(s))"), err=True)
