@@ -113,11 +113,21 @@ def test_a_bad_data_file_in_one_campaign_is_exit_2_naming_it_and_nothing_is_publ
     assert not out.exists() or not list(out.rglob("*.html")), list(out.rglob("*"))
 
 
-def _children(pid):
+def _pool_workers(pid):
+    """The process-pool workers among ``pid``'s children (not multiprocessing's resource tracker, which leaves
+    on its own once its parent has gone)."""
+    found = []
     try:
-        return [int(p) for p in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+        kids = [int(p) for p in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
     except OSError:
-        return []
+        return found
+    for k in kids:
+        try:
+            if b"spawn_main" in Path(f"/proc/{k}/cmdline").read_bytes():
+                found.append(k)
+        except OSError:
+            pass
+    return found
 
 
 def test_ctrl_c_stops_report_all_on_a_pool_within_a_second(tmp_path):
@@ -137,7 +147,7 @@ def test_ctrl_c_stops_report_all_on_a_pool_within_a_second(tmp_path):
     while time.time() < deadline and len(list(cache.glob("runs/*.json"))) < 15 and proc.poll() is None:
         time.sleep(0.05)
     time.sleep(1.0)
-    workers = _children(proc.pid)
+    workers = _pool_workers(proc.pid)
     assert proc.poll() is None and workers, "the run ended before the slow instances"
     t0 = time.monotonic()
     proc.send_signal(signal.SIGINT)
