@@ -43,6 +43,11 @@ Usage (from the copy's root)::
     nice python benchmarks/mutation.py --per-module 0         # every site (slow)
     nice python benchmarks/mutation.py --module gustcli/evaluate/metrics.py --list
     nice python benchmarks/mutation.py --full --site "gustcli/stages/bound.py:88:1.0 -> 2.0"   # a survivor
+
+Numba-compiled functions (``@njit``) run as machine code that coverage cannot see, so their lines look
+untested.  For such a module, merge its tests into the map and run its mutants with the JIT off (the same
+Python source, interpreted): ``--no-jit --build-map tests/unit/ident/test_kernels.py`` then
+``--no-jit --module gustcli/ident/kernels.py``.
 """
 
 import argparse
@@ -383,7 +388,12 @@ def main(argv=None):
     ap.add_argument("--full", action="store_true", help="run every covering test (no budget)")
     ap.add_argument("--build-map", nargs="*", metavar="TEST", default=None,
                     help="measure which tests execute which lines (all tests, or these, merged into the map)")
+    ap.add_argument("--no-jit", action="store_true",
+                    help="run the tests with NUMBA_DISABLE_JIT=1 (numba-compiled functions are invisible to "
+                         "coverage; use for the map and the mutants of a module such as gustcli/ident/kernels.py)")
     args = ap.parse_args(argv)
+    if args.no_jit:  # inherited by every test process this runner starts
+        os.environ["NUMBA_DISABLE_JIT"] = "1"
     import signal
 
     def _stop(signum, frame):  # Ctrl-C or a kill: restore the module being mutated (the finally) and stop
