@@ -446,7 +446,8 @@ def max_supported_order(n_est, m, p, nft=0):
 
     Rule: a horizon exists (:func:`horizon_for`) and the output-error fit has
     at least five samples per parameter, ``p n_est >= 5 npar(n)`` with
-    ``npar = n (m + p) + p nft + n + p``.
+    ``npar = n (m + p) + p nft + n + p``; never above 200 (the order search
+    and the PEM stay bounded on very long records).
     """
     n = 0
     while horizon_for(n + 1, m, p, n_est) is not None and p * n_est >= 5 * _npar(n + 1, m, p, nft):

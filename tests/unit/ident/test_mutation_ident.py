@@ -405,3 +405,40 @@ def test_nominal_index_is_the_same_in_any_power_of_two_unit():
     assert k != int(np.flatnonzero(~o)[0])  # not the first inlier: a degenerate distance would pick that
     for e in (0, -400, 400):
         assert nominal_index(G * 2.0 ** e, o, "median") == k
+
+
+# api.py _refine_delays, mode "no" (strictly proper): nk = d + 1, so the smallest admissible nk is 1 (mutant
+# ``v <= 1``: nk = 1 never tried).  Truth: the plant's own one-sample delay (d = 0, nk = 1); start at nk = 2
+def test_delay_refinement_reaches_nk_1_for_a_strictly_proper_model():
+    from gustcli.ident.api import _refine_delays
+    from gustcli.ident.pem import modal_from_ss
+
+    A, B, C = np.array([[0.8]]), np.array([[1.0]]), np.array([[1.0]])
+    rng = np.random.default_rng(4)
+    T = 400
+    us = rng.standard_normal((T, 1))
+    _, ys, _ = dlsim((A, B, C, np.zeros((1, 1)), 1.0), us)  # y[k] depends on u[k-1]: nk = 1
+    ys = ys + 0.05 * rng.standard_normal((T, 1))
+    mod = modal_from_ss(A, B, C, np.zeros((1, 1)), us, ys, feedthrough=False)
+    nk, changed = _refine_delays(mod, us, ys, 4, T, np.array([2]), "no", 6)
+    assert nk.tolist() == [1] and changed is True
+
+
+# api.py max_supported_order: the documented rule p n_est >= 5 npar(n), npar = n (m + p) + p nft + n + p,
+# at equality (mutant ``>``).  m = p = 1, nft = 0: npar(2) = 7, so n_est = 35 supports exactly order 2
+# (order 3 needs 50 samples); horizon_for(2, 1, 1, 35) = min(default, 36 // 6) with s p > 2 exists
+def test_max_supported_order_admits_the_order_at_exactly_five_samples_per_parameter():
+    from gustcli.ident.api import horizon_for, max_supported_order
+
+    assert horizon_for(2, 1, 1, 35) is not None
+    assert max_supported_order(35, 1, 1) == 2
+    assert max_supported_order(34, 1, 1) == 1  # 34 < 35: order 2 has fewer than five samples per parameter
+
+
+# api.py max_supported_order: capped at order 200 (docstring).  m = p = 1, n_est = 4000: order 201 has a
+# horizon (s_min = 202 <= 4001 // 6) and 4000 >= 5 npar(201) = 3020 samples, so only the cap stops it
+def test_max_supported_order_is_capped_at_200():
+    from gustcli.ident.api import _npar, horizon_for, max_supported_order
+
+    assert horizon_for(201, 1, 1, 4000) is not None and 4000 >= 5 * _npar(201, 1, 1, 0)
+    assert max_supported_order(4000, 1, 1) == 200
