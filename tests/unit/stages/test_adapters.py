@@ -272,3 +272,35 @@ def test_bound_f_min_at_nyquist_is_named_even_under_a_tiny_memory_limit(monkeypa
     monkeypatch.setenv("GUSTCLI_MAX_BYTES", "1")
     with pytest.raises(InputError, match="f_min"):
         bound_arrays(ms, f_min=0.5 / float(ms.arrays["dt"]))
+
+
+def test_bound_refuses_f_max_equal_to_f_min():
+    """f_max must lie above f_min (a grid of one frequency is no band): f_max = f_min is refused by name."""
+    from gustcli.stages.bound import bound_arrays
+    from tests.unit.test_mutation_killers import _first_order_set
+
+    with pytest.raises(InputError, match="expected f_max > f_min"):
+        bound_arrays(_first_order_set([1.0, 1.2]), f_min=0.5, f_max=0.5)
+
+
+def test_bound_with_a_zero_sample_time_is_a_named_input_error():
+    """dt = 0 in a model set: an InputError naming dt, not a ZeroDivisionError in the grid-size check."""
+    from gustcli.stages.bound import bound_arrays
+    from tests.unit.test_mutation_killers import _first_order_set
+
+    with pytest.raises(InputError, match="dt"):
+        bound_arrays(_first_order_set([1.0, 1.2], dt=0.0))
+
+
+def test_bound_summary_gives_the_first_order_form_of_eq_26():
+    """A first-order weight w_o(s) = (b1 s + b0)/(a1 s + a0) is summarised in the form of eq. 26,
+    k (s/omega_o2 + 1)/(s/omega_o1 + 1): by hand k = b0/a0, omega_o1 = a0/a1, omega_o2 = b0/b1.  (The line was
+    never printed before: a tuple was read as a dict and the error swallowed.)"""
+    from gustcli.stages.bound import bound_arrays, bound_lines
+    from tests.unit.test_mutation_killers import _first_order_set
+
+    arrays, info = bound_arrays(_first_order_set([1.0, 1.3, 0.8]), order=1)
+    (b1, b0), (a1, a0) = arrays["w_num"], arrays["w_den"]
+    line = [s for s in bound_lines(arrays, info) if s.startswith("first-order form (eq. 26): ")]
+    assert line == [f"first-order form (eq. 26): k={b0 / a0:.4g}, omega_o1={a0 / a1:.4g} rad/s, "
+                    f"omega_o2={b0 / b1:.4g} rad/s"]
