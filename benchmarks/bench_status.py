@@ -1,8 +1,9 @@
 """Benchmark: ``gustcli status`` over a fan-out of 10^3, 10^4, 10^5 instances (time and peak memory).
 
-The campaign is the demo's toy pipeline fanned out over ``r = n / 2`` rows: ``source``
+The campaign is the demo's toy pipeline fanned out over ``r = (n - 1) // 2`` rows: ``source``
 (r instances), ``filter`` (r instances, each bound to its source by the fan-out row) and
-``evaluate`` (gathers all r filters): n + 1 instances.  Each size runs in a fresh process (interpreter start-up
+``evaluate`` (gathers all r filters): 2 r + 1 <= n instances, so 10^5 stays within the fan-out limit
+(``gustcli.limits.MAX_INSTANCES``).  Each size runs in a fresh process (interpreter start-up
 included, as a user sees it) on an empty cache, so every instance is stale and every key is
 computed; the process reports its wall time, its CPU time (less disturbed by other processes
 on a shared machine) and its peak resident memory.
@@ -77,7 +78,7 @@ inputs = {{ runs = "filter.filtered[*]" }}
 
 
 def measure(n_instances):
-    n = n_instances // 2
+    n = (n_instances - 1) // 2  # 2 n + 1 instances: at most the size asked, so 10^5 is within MAX_INSTANCES
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp) / "proj"
         path = write_campaign(root, n)
