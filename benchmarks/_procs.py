@@ -1,20 +1,29 @@
-"""Whole-process timing shared by the identification benchmarks: fresh interpreters, round robin, best of N."""
+"""Whole-process timing shared by the benchmarks: fresh interpreters, round robin, best of N."""
 
 import resource
 import subprocess
+import sys
 import time
 
-__all__ = ["run_child", "best_of"]
+__all__ = ["run_child", "timed", "best_of"]
 
 
-def run_child(args):
+def run_child(args, *, cwd=None, env=None):
     """Run one process; return (wall [s], CPU of the child [s] (user + system), exit code, stderr)."""
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    r = subprocess.run(args, capture_output=True, text=True)
+    r = subprocess.run(args, capture_output=True, text=True, cwd=cwd, env=env)
     wall = time.perf_counter() - t0
     r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     return wall, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime), r.returncode, r.stderr
+
+
+def timed(args, *, cwd=None, env=None):
+    """(wall, CPU) [s] of one process that must succeed; exits with its stderr's tail if it fails."""
+    wall, cpu, rc, err = run_child(args, cwd=cwd, env=env)
+    if rc != 0:
+        sys.exit(f"command failed ({rc}): {' '.join(map(str, args))}\n{err[-2000:]}")
+    return wall, cpu
 
 
 def best_of(tools, repeat, *, check=False):
