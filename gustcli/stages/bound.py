@@ -142,11 +142,10 @@ def bound_lines(arrays, info):
              f"w_o(s) num = {np.array2string(arrays['w_num'], precision=5)}, den = "
              f"{np.array2string(arrays['w_den'], precision=5)}"]
     if arrays["w_num"].size == 2:
-        from ..errors import InputError
-
         try:
-            k, w1, w2 = first_order_parameters(arrays["w_num"], arrays["w_den"])
-            lines.append(f"first-order form (eq. 26): k={k:.4g}, omega_o1={w1:.4g} rad/s, omega_o2={w2:.4g} rad/s")
+            gain, w1, w2 = first_order_parameters(arrays["w_num"], arrays["w_den"])
+            lines.append(f"first-order form (eq. 26): k={gain:.4g}, omega_o1={w1:.4g} rad/s, "
+                         f"omega_o2={w2:.4g} rad/s")
         except InputError:  # a weight that is not stable, minimum phase and positive at s = 0 has no such form
             pass
     if info["bands_above_one"]:
