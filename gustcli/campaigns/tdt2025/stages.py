@@ -317,7 +317,10 @@ def _controller_arrays(ctrl, cmd_filter, residuals, info):
 
 
 def _controller_from_arrays(a, dt):
-    from gustcli.campaigns.tdt2025.loop import discretize_controller
+    """``(ContinuousController, filter or None, DiscreteController)`` of a controller artefact at ``dt``."""
+    import numpy as np
+
+    from gustcli.campaigns.tdt2025.loop import DiscreteController, discretize_controller
     from gustcli.synth.lqg_multiobjective import ContinuousController
 
     x = a.arrays
@@ -325,7 +328,39 @@ def _controller_from_arrays(a, dt):
     ctrl = ContinuousController(x["A"], x["B_u"], x["B_y"], x["B_s"], x["C"], x["D_s"], strs(x["meas"]), strs(x["ext"]),
                                 strs(x["surfaces"]), dict(a.meta))
     filt = (x["fA"], x["fB"], x["fC"], x["fD"]) if "fA" in x else None
-    return ctrl, filt, discretize_controller(ctrl, dt, filt)
+    key = (_arrays_digest(x, ("A", "B_u", "B_y", "B_s", "fA", "fB")), float(dt))
+    if key not in _DISCRETE:
+        while len(_DISCRETE) >= _DISCRETE_MAX:
+            _DISCRETE.pop(next(iter(_DISCRETE)))
+        _DISCRETE[key] = discretize_controller(ctrl, dt, filt)
+    d = _DISCRETE[key]
+    # a fresh controller on every call (callers rebind its matrices, e.g. _full_commands), holding the memo's
+    # ZOH arrays themselves (the same views of the same blocks, so every later product sees the same layout;
+    # nothing writes into them); C, D_s, meas and the filter's C, D are this artefact's
+    return ctrl, filt, DiscreteController(d.A, d.B_u, d.B_y, d.B_s, ctrl.C, ctrl.D_s, dt, list(ctrl.meas),
+                                          None if filt is None else (d.filt[0], d.filt[1], np.asarray(filt[2]),
+                                                                     np.asarray(filt[3])))
+
+
+#: ZOH discretisations of this process's controllers (:func:`_controller_from_arrays`), oldest first: the
+#: sensitivity steps that keep a campaign controller fly it again (bit-identical: same function, same input).
+_DISCRETE = {}
+_DISCRETE_MAX = 32
+
+
+def _arrays_digest(arrays, names):
+    """SHA-256 over name, dtype, shape and bytes of ``arrays[n]`` for each present ``n`` of ``names``."""
+    import hashlib
+
+    import numpy as np
+
+    h = hashlib.sha256()
+    for n in names:
+        if n in arrays:
+            a = np.ascontiguousarray(arrays[n])
+            h.update(repr((n, a.dtype.str, a.shape)).encode())
+            h.update(a.tobytes())
+    return h.hexdigest()
 
 
 def _full_commands(ctrl_d, surfaces):
@@ -392,17 +427,24 @@ def _external(design, scheme, freq_hz, sn, rig_mod, dt, names, delay_error_s=0.0
     if scheme in ("snf1", "snf2"):
         m = sn.arrays
 
-        def ext(Y):
-            e = sniffer_gust_estimate(Y[:, isn], dt, freq_hz, method="kf" if scheme == "snf1" else "butter",
-                                      K0=float(m["K0"]), tau_s=float(m["tau_s"]), t_snf_s=float(m["delay_s"]),
+        method = "kf" if scheme == "snf1" else "butter"
+        K0, tau_s, t_snf = float(m["K0"]), float(m["tau_s"]), float(m["delay_s"])
+
+        def ext_uncached(Y):
+            e = sniffer_gust_estimate(Y[:, isn], dt, freq_hz, method=method, K0=K0, tau_s=tau_s, t_snf_s=t_snf,
                                       t_model_s=t_model)
             return np.column_stack([e["theta"], e["theta_dot"]])
+
+        def ext(Y):
+            # the sensitivity steps that leave the sniffer path alone see the same sniffer record: once per process
+            return _ext_memo(("snf", method, dt, float(freq_hz), K0, tau_s, t_snf, t_model), Y[:, isn],
+                             lambda: ext_uncached(Y))
         return ext
     return None
 
 
 _EXT = {}
-_EXT_MAX = 8
+_EXT_MAX = 16
 
 
 def _ext_memo(params, record, compute):
@@ -783,7 +825,30 @@ def sensitivity(params, inputs, ctx):
     return {"result": Table(pd.DataFrame(rows, columns=["quantity", "step", "case", "metric", "value"]))}
 
 
+_REDESIGNS = {}
+_REDESIGNS_MAX = 16
+
+
 def _redesign(params, key, arr, factor, spec):
+    """:func:`_redesign_uncached` once per process for equal arguments (the artefact is never written).
+
+    Estimates 1 and 2 share the sniffer KF of eq. 96, so their rows re-design the same controller; the key is
+    everything the design reads: the design, frequency, estimator kind, weight, design parameters, spec, dt.
+    """
+    design, f, scheme = key
+    kind = "eskf" if scheme == "eskf" else "sniffer"
+    wkey = "q_e" if design == "HAM" else "r"
+    mkey = (design, float(f), kind if design != "HAM" else "", float(arr.meta[wkey]) * factor, repr(spec),
+            repr(sorted(dict(params.get("hamiltonian" if design == "HAM" else "lqg") or {}).items())),
+            _dt(params["run"]))
+    if mkey not in _REDESIGNS:
+        while len(_REDESIGNS) >= _REDESIGNS_MAX:
+            _REDESIGNS.pop(next(iter(_REDESIGNS)))
+        _REDESIGNS[mkey] = _redesign_uncached(params, key, arr, factor, spec)
+    return _REDESIGNS[mkey]
+
+
+def _redesign_uncached(params, key, arr, factor, spec):
     """Re-design one NASA controller with its rule-chosen weight times ``factor`` (and ``spec``'s structure)."""
     from gustcli.campaigns.tdt2025 import rig
     from gustcli.synth.hamiltonian import design_hamiltonian
