@@ -14,7 +14,10 @@ gives the algebraic variant Y = C_l for other uses.
 The STLSQ iteration and the smoothed finite-difference derivative are
 pysindy's (``pysindy.STLSQ``, ``pysindy.SmoothedFiniteDifference``); this module
 only builds Θ from named feature columns, runs the threshold sweep and scores
-the result.
+the result.  The sweep runs pysindy's STLSQ iteration step for step with its
+regressions (sklearn's) computed once per support and shared between thresholds
+(:func:`_stlsq_sweep`; bit-identical to one ``pysindy.STLSQ`` fit per threshold,
+:func:`_stlsq`, which the tests compare it with).
 
 Units: time in s; the published coefficients (eqs. 9-10) are consistent with
 φ in rad, φ̇ in rad/s, φ̈ in rad/s² (with degrees C_l would be O(10)).
@@ -200,8 +203,21 @@ def _r2(y, yhat):
 
 
 def _stlsq(theta, y, threshold, scale):
+    """pysindy's ``STLSQ(threshold, alpha=0, max_iter=50, unbias=True).fit`` on Θ and Y (scaled), one threshold."""
     import pysindy as ps  # heavy import kept local
 
+    cs, ys = _stlsq_scales(theta, y, scale)
+    # Fig. 5: plain least squares + hard threshold + refit (alpha=0: no ridge,
+    # unbias=True: final refit is ordinary least squares on the support).
+    opt = ps.STLSQ(threshold=float(threshold), alpha=0.0, max_iter=50, unbias=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # pysindy warns on convergence / all-zero
+        opt.fit(theta / cs, (y / ys)[:, None])
+    return np.asarray(opt.coef_, dtype=float).reshape(-1) * ys / cs
+
+
+def _stlsq_scales(theta, y, scale):
+    """Column scales of Θ and the scale of Y for the threshold rule ``scale`` (see :func:`fit_sindy`)."""
     if scale == "rms":
         # threshold on the relative contribution ξ_i·rms(Θ_i)/rms(Y) (unit-free);
         # pysindy's own normalize_columns uses the L2 norm, which grows with T.
@@ -210,13 +226,65 @@ def _stlsq(theta, y, threshold, scale):
         ys = np.sqrt(np.mean(y**2)) or 1.0
     else:  # "raw": the paper's literal rule |ξ_i| < λ (Fig. 5)
         cs, ys = np.ones(theta.shape[1]), 1.0
-    # Fig. 5: plain least squares + hard threshold + refit (alpha=0: no ridge,
-    # unbias=True: final refit is ordinary least squares on the support).
-    opt = ps.STLSQ(threshold=float(threshold), alpha=0.0, max_iter=50, unbias=True)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # pysindy warns on convergence / all-zero
-        opt.fit(theta / cs, (y / ys)[:, None])
-    return np.asarray(opt.coef_, dtype=float).reshape(-1) * ys / cs
+    return cs, ys
+
+
+def _stlsq_sweep(theta, y, thresholds, scale):
+    """:func:`_stlsq` for every threshold of a sweep, each regression computed once per support.
+
+    The iteration is pysindy's ``STLSQ`` (optimizers/stlsq.py, base.py) with ``alpha=0``, ``max_iter=50``,
+    ``unbias=True`` and no column normalisation, step for step: a least-squares start (only its non-zero
+    pattern is read, by the first convergence test), then per iteration sklearn's ``ridge_regression(Θ_S, Y, 0)``
+    on the current support ``S``, the hard threshold ``|ξ_i| >= λ`` and the stop tests (nothing removed, or the
+    support unchanged); then ``ind = |ξ| > 1e-14`` and the unbiasing refit ``LinearRegression(fit_intercept=False)``
+    on ``Θ_ind``.  Every regression is a function of the (scaled) Θ, Y and the support only, so a sweep, whose
+    thresholds mostly share supports, fits each support once (the same calls on the same arrays: the same
+    bits as one pysindy fit per threshold; ``tests/unit/ident/test_sindy.py`` compares the two).
+
+    Returns
+    -------
+    coefs : list of ndarray, shape (K,)
+        Coefficients per threshold, in the order of ``thresholds``, in units of Y per unit term.
+    """
+    from sklearn.linear_model import LinearRegression, ridge_regression
+
+    cs, ys = _stlsq_scales(theta, y, scale)
+    x = np.copy(theta / cs)  # what pysindy's fit regresses on (x_normed, C order)
+    yy = (y / ys)[:, None]
+    K = x.shape[1]
+    ridge, refit = {}, {}
+
+    def regress(memo, mask, fit):
+        key = mask.tobytes()
+        if key not in memo:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                memo[key] = fit(x[:, mask], yy[:, 0])
+        return memo[key]
+
+    start = np.linalg.lstsq(x, yy, rcond=None)[0].T.reshape(-1)  # base.fit's initial guess (history_[0])
+    out = []
+    for lam in np.asarray(thresholds, dtype=float).reshape(-1):
+        ind = np.ones(K, dtype=bool)
+        prev, opt = start, np.zeros(K)
+        for _ in range(50):
+            if not ind.any():  # every term eliminated
+                opt = np.zeros(K)
+                break
+            c = np.zeros(K)
+            c[ind] = regress(ridge, ind, lambda a, b: ridge_regression(a, b, 0.0))
+            ind = np.abs(c) >= float(lam)
+            c[~ind] = 0
+            opt = c
+            if ind.sum() == K or all(bool(i) == bool(j) for i, j in zip(opt, prev)):
+                break
+            prev = opt
+        keep = np.abs(opt) > 1e-14
+        coef = np.zeros(K)
+        if keep.any():
+            coef[keep] = regress(refit, keep, lambda a, b: LinearRegression(fit_intercept=False).fit(a, b).coef_)
+        out.append(coef * ys / cs)
+    return out
 
 
 def fit_sindy(
@@ -355,7 +423,7 @@ def fit_sindy(
     if threshold is not None:
         if not np.isfinite(threshold) or threshold < 0:
             raise InputError(f"threshold={threshold!r}; expected a finite float >= 0")
-        coef = _stlsq(theta, yk, threshold, scale)
+        coef = _stlsq_sweep(theta, yk, [threshold], scale)[0]
         lam = float(threshold)
         info["criterion"] = "fixed threshold"
     else:
@@ -367,11 +435,13 @@ def fit_sindy(
         thr = np.sort(np.asarray(thresholds, dtype=float).reshape(-1))
         if thr.size == 0 or not np.all(np.isfinite(thr)) or np.any(thr < 0):
             raise InputError("thresholds must be a non-empty list of finite floats >= 0")
-        sweep = []
-        for lam_i in thr:
-            c = _stlsq(theta, yk, lam_i, scale)
-            sweep.append({"threshold": float(lam_i), "r2": float(_r2(yk, theta @ c)),
-                          "rss": float(np.sum((yk - theta @ c) ** 2)),
+        sweep, scores = [], {}
+        for lam_i, c in zip(thr, _stlsq_sweep(theta, yk, thr, scale)):
+            key = c.tobytes()
+            if key not in scores:  # thresholds with the same support give the same coefficients
+                yhat = theta @ c
+                scores[key] = (float(_r2(yk, yhat)), float(np.sum((yk - yhat) ** 2)))
+            sweep.append({"threshold": float(lam_i), "r2": scores[key][0], "rss": scores[key][1],
                           "n_active": int(np.count_nonzero(c)), "coef": c})
         rss_min = min(s["rss"] for s in sweep)
         limit = (1.0 + rss_tol) * rss_min + 1e-12 * np.sum((yk - yk.mean()) ** 2)

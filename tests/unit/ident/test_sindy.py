@@ -108,3 +108,25 @@ def test_correlation_guards():
         correlation([1, 2, 3], [1, 2])
     with pytest.raises(NumericalError):
         correlation([1, 1, 1], [1, 2, 3])
+
+
+@pytest.mark.parametrize("scale", ["rms", "raw"])
+@pytest.mark.parametrize("model", ["eq9", "eq10"])
+def test_shared_support_sweep_is_pysindy_stlsq_bit_for_bit(model, scale):
+    """The sweep that fits each support once gives, per threshold, the bits of one pysindy STLSQ fit
+    (sindy._stlsq): thresholds that keep every term, that drop some over several iterations, and that drop all."""
+    from gustcli.ident import sindy
+
+    t, feats, cl, seg = _forced_roll(EQ9 if model == "eq9" else EQ10, dur=2.0, noise=3e-3, seed=4)
+    theta = sindy.build_library({**feats, "Cl": cl}, LIB)
+    y = np.gradient(cl, t[1] - t[0])
+    lams = np.r_[0.0, np.geomspace(1e-5, 1.0, 26), 1e6]
+    if scale == "raw":
+        lams = lams * np.max(np.abs(np.linalg.lstsq(theta, y, rcond=None)[0]))
+    swept = sindy._stlsq_sweep(theta, y, lams, scale)
+    supports = set()
+    for lam, got in zip(lams, swept):
+        want = sindy._stlsq(theta, y, lam, scale)
+        assert got.tobytes() == want.tobytes(), lam
+        supports.add(tuple(want != 0))
+    assert len(supports) >= 3 and tuple([False] * len(LIB)) in supports and tuple([True] * len(LIB)) in supports
