@@ -15,11 +15,17 @@ prints each pass (the first also pays the imports and any per-process memo).
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
+
+# one BLAS thread, as the CLI pins it (gustcli.cli._pin_blas_threads) before numpy loads: the thread count
+# changes the round-off of the larger BLAS calls, so a replay with more threads need not give the same bytes
+for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
 
 
 def _manifests(cache):

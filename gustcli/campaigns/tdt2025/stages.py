@@ -558,6 +558,8 @@ def simulate(params, inputs, ctx):
 # ---------------------------------------------------------------------------------------------
 def robustness(params, inputs, ctx):
     """Closed-loop spectral radius of every controller with the full-order rig on every flight condition."""
+    import hashlib
+
     import numpy as np
     import pandas as pd
 
@@ -572,6 +574,16 @@ def robustness(params, inputs, ctx):
         plants[c["name"]] = (np.asarray(p.A), np.asarray(p.B)[:, :3], np.asarray(p.C), np.asarray(p.D)[:, :3],
                              list(p.output_labels))
     rows = []
+    radii = {}
+
+    def rho_of(M):
+        # eigenvalues once per matrix content: estimates 1 and 2 share one LQG controller (the same closed loop),
+        # and every feedforward controller meets the same plants
+        M = np.ascontiguousarray(M, dtype=float)
+        key = (M.shape, hashlib.sha256(M.tobytes()).hexdigest())
+        if key not in radii:
+            radii[key] = spectral_radius(M)
+        return radii[key]
 
     def check(label, ctrl, ctrl_d, kind):
         ctrl_d = _full_commands(ctrl_d, ctrl.surfaces)
@@ -582,7 +594,7 @@ def robustness(params, inputs, ctx):
             else:
                 # feedforward: no loop; the cascade is stable iff plant and controller are
                 Acl = None
-            rho = spectral_radius(Acl) if Acl is not None else max(spectral_radius(A), spectral_radius(ctrl_d.A))
+            rho = rho_of(Acl) if Acl is not None else max(rho_of(A), rho_of(ctrl_d.A))
             rows.append({"controller": label, "kind": kind, "condition": name, "spectral_radius": rho,
                          "stable": bool(rho < 1.0)})
 

@@ -86,3 +86,100 @@ def test_design_model_memo_matches_uncached():
     assert _bits(lqgm.nasa_design_model(*args).A) == _bits(ref.A)
     other = lqgm.nasa_design_model(ase, act, 2 * np.pi * 3.0, 5, list(rig_mod.SURFACES), 10.0, 2, [0.5, 12.0])
     assert not np.array_equal(other.E, ref.E)
+
+
+def _controller_artefact(rng, n_c=5, with_filter=True):
+    from gustcli.campaigns.tdt2025 import stages
+
+    m, p = 3, 2
+    ctrl = lqgm.ContinuousController(-np.eye(n_c) + 0.1 * rng.standard_normal((n_c, n_c)),
+                                     rng.standard_normal((n_c, m)), rng.standard_normal((n_c, p)),
+                                     rng.standard_normal((n_c, 1)), rng.standard_normal((m, n_c)),
+                                     rng.standard_normal((m, 1)), ["A111z", "SG01"], ["theta"], ["AILA", "AILB", "AILC"],
+                                     {"scheme": "snf1"})
+    filt = (-20.0 * np.eye(2), np.ones((2, m)), np.ones((m, 2)), np.zeros((m, m))) if with_filter else None
+    return ctrl, filt, stages._controller_arrays(ctrl, filt, {"x": 0.0}, {"n_states": n_c})
+
+
+@pytest.mark.parametrize("with_filter", [True, False])
+def test_controller_discretisation_memo_is_the_zoh_of_that_controller(with_filter):
+    """_controller_from_arrays serves a second artefact with the same dynamics from the memo: the bits of
+    discretize_controller, a fresh controller object each time (callers rebind its matrices), and an artefact
+    with other dynamics is discretised anew."""
+    from gustcli.campaigns.tdt2025 import stages
+
+    stages._DISCRETE.clear()
+    rng = np.random.default_rng(5)
+    ctrl, filt, art = _controller_artefact(rng, with_filter=with_filter)
+    want = loop.discretize_controller(ctrl, 1e-3, filt)
+    first = stages._controller_from_arrays(art, 1e-3)[2]
+    first.A, first.C = first.A + 1.0, 0.0 * first.C  # callers rebind (as _full_commands does): that object only
+    second = stages._controller_from_arrays(art, 1e-3)[2]
+    assert len(stages._DISCRETE) == 1 and second is not first
+    for k in ("A", "B_u", "B_y", "B_s", "C", "D_s"):
+        assert _bits(getattr(second, k)) == _bits(getattr(want, k)), k
+    assert second.meas == want.meas and (second.filt is None) == (filt is None)
+    if filt is not None:
+        for a, b in zip(second.filt, want.filt):
+            assert _bits(a) == _bits(b)
+    ctrl2, filt2, art2 = _controller_artefact(np.random.default_rng(6), with_filter=with_filter)
+    other = stages._controller_from_arrays(art2, 1e-3)[2]
+    assert len(stages._DISCRETE) == 2
+    assert _bits(other.A) == _bits(loop.discretize_controller(ctrl2, 1e-3, filt2).A)
+    assert _bits(stages._controller_from_arrays(art, 2e-3)[2].A) == _bits(loop.discretize_controller(ctrl, 2e-3, filt).A)
+    stages._DISCRETE.clear()
+
+
+def test_sniffer_estimate_memo_is_keyed_by_the_record_and_scheme():
+    """The snf1/snf2 external signals: the uncached estimate bit for bit, served again for the same sniffer
+    record, recomputed for another record or the other estimator."""
+    from gustcli.campaigns.tdt2025 import stages
+    from gustcli.estim.sniffer import sniffer_gust_estimate
+    from gustcli.artefacts import Arrays
+
+    stages._EXT.clear()
+    sn = Arrays({"K0": np.array(0.17), "tau_s": np.array(0.02), "delay_s": np.array(0.3),
+                 "freq_hz": np.array([0.5, 1.0]), "t_d": np.array([1.9, 0.8]), "K_snfr": np.array([0.17, 0.17])})
+    names = list(rig_mod.RigSimulator(freq_hz=1.0, seed=1).output_names)
+    isn = names.index(rig_mod.SNIFFER)
+    rng = np.random.default_rng(3)
+    Y = rng.standard_normal((4000, len(names)))
+    t_model = rig_mod.design_convective_delay(0.3)
+    for scheme, method in (("snf1", "kf"), ("snf2", "butter")):
+        e = sniffer_gust_estimate(Y[:, isn], 1e-3, 1.0, method=method, K0=0.17, tau_s=0.02, t_snf_s=0.3,
+                                  t_model_s=t_model)
+        want = np.column_stack([e["theta"], e["theta_dot"]])
+        ext = stages._external("LQG", scheme, 1.0, sn, rig_mod, 1e-3, names)
+        n0 = len(stages._EXT)
+        got = ext(Y)
+        assert len(stages._EXT) == n0 + 1 and _bits(got) == _bits(want)
+        got[:] = 0.0  # a copy: the memo keeps its rows
+        Y2 = Y.copy()
+        Y2[:, 0] += 1.0  # another column: the same sniffer record, served
+        assert _bits(ext(Y2)) == _bits(want) and len(stages._EXT) == n0 + 1
+    Y3 = Y.copy()
+    Y3[10, isn] += 1e-12
+    ext(Y3)
+    assert len(stages._EXT) == 3
+    stages._EXT.clear()
+
+
+def test_redesign_memo_shares_the_sniffer_kf_design_of_estimates_1_and_2():
+    """Estimates 1 and 2 re-design the same LQG (eq. 96's sniffer KF): served once, the uncached bytes; the
+    extended-state KF and another weight are designed anew."""
+    from gustcli.artefacts import Arrays, serialize
+    from gustcli.campaigns.tdt2025 import stages
+
+    stages._REDESIGNS.clear()
+    params = {"run": {"fs_hz": 1000.0},
+              "lqg": {"n_keep_modes": 5, "fc_hz": 10.0, "q_strain": 1.0, "r": 1000.0, "q_x": 1e-9,
+                      "kf_q_states": 1e-9, "kf_q_gust": 1e-5, "reduction_band_hz": [0.5, 12.0]}}
+    arr = Arrays({"A": np.zeros((1, 1))}, meta={"r": 1000.0})
+    one = stages._redesign(params, ("LQG", 0.5, "snf1"), arr, 2.0, None)
+    two = stages._redesign(params, ("LQG", 0.5, "snf2"), arr, 2.0, None)
+    assert two is one and len(stages._REDESIGNS) == 1
+    assert serialize(one)[0] == serialize(stages._redesign_uncached(params, ("LQG", 0.5, "snf2"), arr, 2.0, None))[0]
+    eskf = stages._redesign(params, ("LQG", 0.5, "eskf"), arr, 2.0, None)
+    half = stages._redesign(params, ("LQG", 0.5, "snf1"), arr, 0.5, None)
+    assert len(stages._REDESIGNS) == 3 and serialize(eskf)[0] != serialize(one)[0] != serialize(half)[0]
+    stages._REDESIGNS.clear()
