@@ -317,10 +317,7 @@ def _controller_arrays(ctrl, cmd_filter, residuals, info):
 
 
 def _controller_from_arrays(a, dt):
-    """``(ContinuousController, filter or None, DiscreteController)`` of a controller artefact at ``dt``."""
-    import numpy as np
-
-    from gustcli.campaigns.tdt2025.loop import DiscreteController, discretize_controller
+    from gustcli.campaigns.tdt2025.loop import discretize_controller
     from gustcli.synth.lqg_multiobjective import ContinuousController
 
     x = a.arrays
@@ -328,39 +325,7 @@ def _controller_from_arrays(a, dt):
     ctrl = ContinuousController(x["A"], x["B_u"], x["B_y"], x["B_s"], x["C"], x["D_s"], strs(x["meas"]), strs(x["ext"]),
                                 strs(x["surfaces"]), dict(a.meta))
     filt = (x["fA"], x["fB"], x["fC"], x["fD"]) if "fA" in x else None
-    key = (_arrays_digest(x, ("A", "B_u", "B_y", "B_s", "fA", "fB")), float(dt))
-    if key not in _DISCRETE:
-        while len(_DISCRETE) >= _DISCRETE_MAX:
-            _DISCRETE.pop(next(iter(_DISCRETE)))
-        _DISCRETE[key] = discretize_controller(ctrl, dt, filt)
-    d = _DISCRETE[key]
-    # a fresh controller on every call (callers rebind its matrices, e.g. _full_commands), holding the memo's
-    # ZOH arrays themselves (the same views of the same blocks, so every later product sees the same layout;
-    # nothing writes into them); C, D_s, meas and the filter's C, D are this artefact's
-    return ctrl, filt, DiscreteController(d.A, d.B_u, d.B_y, d.B_s, ctrl.C, ctrl.D_s, dt, list(ctrl.meas),
-                                          None if filt is None else (d.filt[0], d.filt[1], np.asarray(filt[2]),
-                                                                     np.asarray(filt[3])))
-
-
-#: ZOH discretisations of this process's controllers (:func:`_controller_from_arrays`), oldest first: the
-#: sensitivity steps that keep a campaign controller fly it again (bit-identical: same function, same input).
-_DISCRETE = {}
-_DISCRETE_MAX = 32
-
-
-def _arrays_digest(arrays, names):
-    """SHA-256 over name, dtype, shape and bytes of ``arrays[n]`` for each present ``n`` of ``names``."""
-    import hashlib
-
-    import numpy as np
-
-    h = hashlib.sha256()
-    for n in names:
-        if n in arrays:
-            a = np.ascontiguousarray(arrays[n])
-            h.update(repr((n, a.dtype.str, a.shape)).encode())
-            h.update(a.tobytes())
-    return h.hexdigest()
+    return ctrl, filt, discretize_controller(ctrl, dt, filt)
 
 
 def _full_commands(ctrl_d, surfaces):

@@ -88,48 +88,6 @@ def test_design_model_memo_matches_uncached():
     assert not np.array_equal(other.E, ref.E)
 
 
-def _controller_artefact(rng, n_c=5, with_filter=True):
-    from gustcli.campaigns.tdt2025 import stages
-
-    m, p = 3, 2
-    ctrl = lqgm.ContinuousController(-np.eye(n_c) + 0.1 * rng.standard_normal((n_c, n_c)),
-                                     rng.standard_normal((n_c, m)), rng.standard_normal((n_c, p)),
-                                     rng.standard_normal((n_c, 1)), rng.standard_normal((m, n_c)),
-                                     rng.standard_normal((m, 1)), ["A111z", "SG01"], ["theta"], ["AILA", "AILB", "AILC"],
-                                     {"scheme": "snf1"})
-    filt = (-20.0 * np.eye(2), np.ones((2, m)), np.ones((m, 2)), np.zeros((m, m))) if with_filter else None
-    return ctrl, filt, stages._controller_arrays(ctrl, filt, {"x": 0.0}, {"n_states": n_c})
-
-
-@pytest.mark.parametrize("with_filter", [True, False])
-def test_controller_discretisation_memo_is_the_zoh_of_that_controller(with_filter):
-    """_controller_from_arrays serves a second artefact with the same dynamics from the memo: the bits of
-    discretize_controller, a fresh controller object each time (callers rebind its matrices), and an artefact
-    with other dynamics is discretised anew."""
-    from gustcli.campaigns.tdt2025 import stages
-
-    stages._DISCRETE.clear()
-    rng = np.random.default_rng(5)
-    ctrl, filt, art = _controller_artefact(rng, with_filter=with_filter)
-    want = loop.discretize_controller(ctrl, 1e-3, filt)
-    first = stages._controller_from_arrays(art, 1e-3)[2]
-    first.A, first.C = first.A + 1.0, 0.0 * first.C  # callers rebind (as _full_commands does): that object only
-    second = stages._controller_from_arrays(art, 1e-3)[2]
-    assert len(stages._DISCRETE) == 1 and second is not first
-    for k in ("A", "B_u", "B_y", "B_s", "C", "D_s"):
-        assert _bits(getattr(second, k)) == _bits(getattr(want, k)), k
-    assert second.meas == want.meas and (second.filt is None) == (filt is None)
-    if filt is not None:
-        for a, b in zip(second.filt, want.filt):
-            assert _bits(a) == _bits(b)
-    ctrl2, filt2, art2 = _controller_artefact(np.random.default_rng(6), with_filter=with_filter)
-    other = stages._controller_from_arrays(art2, 1e-3)[2]
-    assert len(stages._DISCRETE) == 2
-    assert _bits(other.A) == _bits(loop.discretize_controller(ctrl2, 1e-3, filt2).A)
-    assert _bits(stages._controller_from_arrays(art, 2e-3)[2].A) == _bits(loop.discretize_controller(ctrl, 2e-3, filt).A)
-    stages._DISCRETE.clear()
-
-
 def test_sniffer_estimate_memo_is_keyed_by_the_record_and_scheme():
     """The snf1/snf2 external signals: the uncached estimate bit for bit, served again for the same sniffer
     record, recomputed for another record or the other estimator."""
