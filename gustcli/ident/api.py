@@ -668,28 +668,34 @@ def _identify(t, u, y, dt, order, max_delay, holdout, delays, pem, max_order, ho
             if np.any(np.abs(raw.lam) >= 1.0):
                 cands.append(("unstable", raw))
         sv = _observability(ue, ye, s, "moesp", cache)[1]
-        entries = []  # (validation fit, stable, model, subspace fit, pem info, pem used, tag)
+        # (validation fit, stable, model, subspace fit, pem info, pem used, tag, output over the whole run):
+        # every candidate is simulated once; the kept one's output also gives the final fits
+        entries = []
 
-        def vfit(mm):
+        def vfit(fits):
             with np.errstate(over="ignore", invalid="ignore"):
-                fv = float(np.mean(fit_percent(yk[val], simulate_modal(mm, ud, compiled)[val])))
+                fv = float(np.mean(fits))
             return fv if np.isfinite(fv) else -np.inf
 
         for tag, mod in cands:
-            fit_sub = fit_percent(yk[val], simulate_modal(mod, ud, compiled)[val])
+            y_sub = simulate_modal(mod, ud, compiled)
+            fit_sub = fit_percent(yk[val], y_sub[val])
             st0 = bool(np.all(np.abs(mod.lam) < 1.0))
-            entries.append((vfit(mod), st0, mod, fit_sub, None, False, tag))
+            entries.append((vfit(fit_sub), st0, mod, fit_sub, None, False, tag, y_sub))
             if pem:
                 try:
                     cand, pem_info = pem_refine(mod, ue, ye, max_iter=pem_max_iter, compiled=compiled)
                     stable = bool(np.all(np.abs(cand.lam) < 1.0))
                     pem_info["stable"] = stable
                     if stable or allow_unstable:
-                        entries.append((vfit(cand), stable, cand, fit_sub, pem_info, True, tag))
+                        with np.errstate(over="ignore", invalid="ignore"):
+                            y_pem = simulate_modal(cand, ud, compiled)
+                            fit_pem = fit_percent(yk[val], y_pem[val])
+                        entries.append((vfit(fit_pem), stable, cand, fit_sub, pem_info, True, tag, y_pem))
                     else:
-                        entries[-1] = entries[-1][:4] + (pem_info, False, tag)
+                        entries[-1] = entries[-1][:4] + (pem_info, False, tag, y_sub)
                 except IdentificationError as exc:
-                    entries[-1] = entries[-1][:4] + ({"error": str(exc)}, False, tag)
+                    entries[-1] = entries[-1][:4] + ({"error": str(exc)}, False, tag, y_sub)
         # a stable model unless an unstable one fits the validation data by far better (an unstable
         # plant: a stable model cannot follow it); UNSTABLE_MARGIN percentage points of mean fit
         stab = [e for e in entries if e[1]]
@@ -700,9 +706,10 @@ def _identify(t, u, y, dt, order, max_delay, holdout, delays, pem, max_order, ho
             if best is None or bu[0] > best[0] + UNSTABLE_MARGIN:
                 best = bu
         best = best[:1] + best[2:]
-        _, mod, fit_sub, pem_info, used, tag = best
+        _, mod, fit_sub, pem_info, used, tag, yhat = best
         return dict(mod=mod, n=n, scores=scores, fit_sub=fit_sub, pem_info=pem_info, used=used,
-                    k0=k0, N=N, n_est=n_est, ud=ud, yk=yk, val=val, sv=sv, init=w_used, init_costs=costs)
+                    k0=k0, N=N, n_est=n_est, ud=ud, yk=yk, val=val, sv=sv, init=w_used, init_costs=costs,
+                    yhat=yhat)
 
     r = fit_at(delay, ft, None if order == "auto" else n_max)
     if estimated and refine:
@@ -726,8 +733,8 @@ def _identify(t, u, y, dt, order, max_delay, holdout, delays, pem, max_order, ho
     if not stable and not allow_unstable:
         raise IdentificationError(f"identified model is unstable (max |pole| = {np.abs(mod.lam).max():.6f})")
 
+    yhat = r["yhat"]  # simulate_modal(mod, ud, compiled), kept from the candidate comparison
     with np.errstate(over="ignore", invalid="ignore"):
-        yhat = simulate_modal(mod, ud, compiled)
         fit = fit_percent(yk[val], yhat[val])
         fit_est = fit_percent(yk[:n_est], yhat[:n_est])
     A, Bs, Cs, Ds, x0 = modal_to_ss(mod)

@@ -27,7 +27,7 @@ __all__ = ["simulate", "jacobian_signals"]
 
 
 @njit(cache=True)
-def _simulate(lam, pair, bt, ct, D, xi0, off, uT, ft):  # pragma: no cover - compiled
+def _simulate(lam, pair, real, bt, ct, D, xi0, off, uT, ft):  # pragma: no cover - compiled
     m, T = uT.shape
     p = ct.shape[0]
     r = lam.size
@@ -43,17 +43,38 @@ def _simulate(lam, pair, bt, ct, D, xi0, off, uT, ft):  # pragma: no cover - com
                     for k in range(T):
                         yT[q, k] += d * uT[j, k]
     for i in range(r):
+        if real[i]:
+            # a real mode in real arithmetic: its complex products have exactly zero imaginary parts, so their
+            # real parts are these products (the same bits for finite values, at about half the cost)
+            lr = lam[i].real
+            x = xi0[i].real
+            cr = ct[:, i].real.copy()
+            br = bt[i].real.copy()
+            for k in range(T):
+                for q in range(p):
+                    yT[q, k] += cr[q] * x
+                w = 0.0
+                for j in range(m):
+                    w += br[j] * uT[j, k]
+                x = lr * x + w  # xi[k+1] = lam xi[k] + bt u[k]
+            continue
         li = lam[i]
         fac = 2.0 if pair[i] else 1.0
-        x = xi0[i]
+        xc = xi0[i]
         for k in range(T):
             for q in range(p):
-                yT[q, k] += fac * (ct[q, i] * x).real
-            w = 0j
+                yT[q, k] += fac * (ct[q, i] * xc).real
+            wc = 0j
             for j in range(m):
-                w += bt[i, j] * uT[j, k]
-            x = li * x + w  # xi[k+1] = lam xi[k] + bt u[k]
+                wc += bt[i, j] * uT[j, k]
+            xc = li * xc + wc
     return yT
+
+
+def _real_modes(mod):
+    """Modes with exactly real pole, input and output rows and initial state (simulated in real arithmetic)."""
+    return (~np.asarray(mod.pair, bool) & (np.imag(mod.lam) == 0) & np.all(np.imag(mod.bt) == 0, axis=1)
+            & np.all(np.imag(mod.ct) == 0, axis=0) & (np.imag(mod.xi0) == 0))
 
 
 def simulate(mod, u):
@@ -73,7 +94,8 @@ def simulate(mod, u):
     uT = np.ascontiguousarray(u.T, dtype=float)
     ft = bool(np.any(mod.feedthrough))
     return _simulate(np.ascontiguousarray(mod.lam, complex), np.ascontiguousarray(mod.pair, np.bool_),
-                     np.ascontiguousarray(mod.bt, complex), np.ascontiguousarray(mod.ct, complex),
+                     np.ascontiguousarray(_real_modes(mod), np.bool_), np.ascontiguousarray(mod.bt, complex),
+                     np.ascontiguousarray(mod.ct, complex),
                      np.ascontiguousarray(mod.D, float), np.ascontiguousarray(mod.xi0, complex),
                      np.ascontiguousarray(mod.off, float), uT, ft)
 

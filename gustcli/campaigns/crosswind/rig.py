@@ -269,9 +269,21 @@ def steady_coefficients(Re, beta, u, p=RigParams()):
     c : ndarray, shape (..., 3)
         ``[c_D, c_S, c_N]`` (eq. 1; c_N referred to L_wb).
     """
+    args = _map_args(Re, beta, u)
+    return np.stack(np.broadcast_arrays(*(f(*args, p) for f in _CHANNEL_MAPS)), axis=-1)
+
+
+def _map_args(Re, beta, u):
+    """``(Re, Re_s, beta, u)`` of the channel maps: ``Re`` with a trailing axis against ``u``'s slots, ``Re_s``
+    without."""
     u = np.asarray(u, dtype=float)
     Re = np.asarray(Re, dtype=float)[..., None] if np.ndim(Re) else float(Re)
-    beta = np.asarray(beta, dtype=float)
+    Re_s = Re[..., 0] if np.ndim(Re) else Re
+    return Re, Re_s, np.asarray(beta, dtype=float), u
+
+
+def _drag_map(Re, Re_s, beta, u, p):
+    """``c_D`` of :func:`steady_coefficients` (saturating per-edge effectiveness, Fig. 6)."""
     b = beta[..., None] if beta.ndim else float(beta)
     dmax, c0 = drag_map_constants(p)
     a = slot_area_ratios(p)
@@ -281,14 +293,27 @@ def steady_coefficients(Re, beta, u, p=RigParams()):
     # per-edge saturating effectiveness; symmetric blowing gives 1 - exp(-c_μ/c0)
     sat = -np.expm1(-a.sum() * u**2 / (c0 * eff))
     red = dmax * eff * np.sum(share * e_beta * sat, axis=-1)
-    Re_s = Re[..., 0] if np.ndim(Re) else Re
     cD_nat = p.cD0 * (Re_s / p.Re_nom) ** p.re_exp_cd * (1.0 + p.k_beta_cd * beta**2)
-    cD = cD_nat * (1.0 - red)
+    return cD_nat * (1.0 - red)
+
+
+def _kfac(Re_s, beta, p):
+    return (1.0 + p.kN_beta * beta) * (1.0 + p.kN_re * (p.Re_nom / Re_s - 1.0))
+
+
+def _side_map(Re, Re_s, beta, u, p):
+    """``c_S`` of :func:`steady_coefficients` (near-linear in ``u*_l - u*_r``, Fig. 7)."""
     asym = u[..., 1] - u[..., 0]
-    kfac = (1.0 + p.kN_beta * beta) * (1.0 + p.kN_re * (p.Re_nom / Re_s - 1.0))
-    cS = p.cS_beta * beta + p.kS * kfac * asym
-    cN = p.cN_beta * beta - p.kN * kfac * asym * (1.0 - 0.03 * asym)
-    return np.stack(np.broadcast_arrays(cD, cS, cN), axis=-1)
+    return p.cS_beta * beta + p.kS * _kfac(Re_s, beta, p) * asym
+
+
+def _yaw_map(Re, Re_s, beta, u, p):
+    """``c_N`` of :func:`steady_coefficients` (leeward blowing lowers it, Fig. 7)."""
+    asym = u[..., 1] - u[..., 0]
+    return p.cN_beta * beta - p.kN * _kfac(Re_s, beta, p) * asym * (1.0 - 0.03 * asym)
+
+
+_CHANNEL_MAPS = (_drag_map, _side_map, _yaw_map)
 
 
 def base_pressure(cD, cD_nat, p=RigParams()):
@@ -552,7 +577,8 @@ class FlowRig:
         c = np.empty((len(u), 3))
         for i, (num, den) in enumerate(self.filters):
             uf = self.u_init + lfilter(num, den, du, axis=0)
-            c[:, i] = steady_coefficients(self.Re, self.beta_ch[:, i], uf, self.p)[:, i]
+            # channel i of steady_coefficients only (the same expressions; the other two maps were discarded)
+            c[:, i] = _CHANNEL_MAPS[i](*_map_args(self.Re, self.beta_ch[:, i], uf), self.p)
         return c * self.qfac[:, None]
 
 

@@ -27,8 +27,6 @@ def _label(Re, beta, cmu, rep):
 
 def acquire(params, inputs, ctx):
     """PRBS experiments at the operating points of one Re_L (sec. 4.1-4.2)."""
-    import pandas as pd
-
     from gustcli.artefacts import Table
     from gustcli.campaigns.crosswind.rig import OperatingPoint, prbs_run, INPUTS, OUTPUTS
 
@@ -39,7 +37,7 @@ def acquire(params, inputs, ctx):
     pts = [(b, c, 0) for b in betas for c in cmus]
     if Re == _NOM[0]:
         pts += [(_NOM[1], _NOM[2], k + 1) for k in range(int(params.get("repeats", 1)))]
-    frames = []
+    recs = []
     for k, (b, c, rep) in enumerate(pts):
         # seed index from the operating point's values, independent of the grid
         idx = int(round(Re / 1e3)) * 100000 + int(round(b * 10)) * 1000 + int(round(c * 1e4)) * 10 + rep
@@ -47,48 +45,106 @@ def acquire(params, inputs, ctx):
         run = prbs_run(op, duration=float(params.get("duration_s", 5.0)),
                        amplitude=float(params.get("amplitude", 0.15)), clock=int(params.get("clock", 2)),
                        seed=int(params["seed"]), p=p)
-        df = pd.DataFrame({"t": run["t"]})
-        for j, n in enumerate(INPUTS):
-            df[f"u_{n}"] = run["u"][:, j]
-        for j, n in enumerate(OUTPUTS):
-            df[f"y_{n}"] = run["y"][:, j]
-        df["run"] = _label(Re, b, c, rep)
-        df["op_Re"], df["op_beta"], df["op_cmu"], df["op_repeat"] = Re, b, c, float(rep)
-        frames.append(df)
+        recs.append(({k_: run[k_] for k_ in ("t", "u", "y")}, (Re, b, c, float(rep)), _label(Re, b, c, rep)))
         ctx.progress((k + 1) / len(pts))
     units = {"t": "s", **{f"u_{n}": "1 (u_a,jet/u_inf)" for n in INPUTS}, **{f"y_{n}": "1" for n in OUTPUTS}}
-    return {"prbs": Table(pd.concat(frames, ignore_index=True), kind="timeseries", units=units)}
+    return {"prbs": Table(_prbs_frame(recs), kind="timeseries", units=units)}
+
+
+def _prbs_frame(recs):
+    """The acquisition table: the runs one below the other, each a block of constant label and operating point.
+
+    Parameters
+    ----------
+    recs : list of (run, op, label)
+        :func:`gustcli.campaigns.crosswind.rig.prbs_run` result, ``(Re, beta, cmu, repeat)`` floats, run label.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``t, u_*, y_*, run, op_Re, op_beta, op_cmu, op_repeat``.
+
+    Built column by column (one concatenation per column) rather than a frame per run and a frame concat:
+    about 2 s less per 45-run instance.  The same table, hence the same Parquet bytes: the label column is the
+    default string dtype holding one Arrow chunk per run, as the concat of per-run frames left it.
+    """
+    import pandas as pd
+    import pyarrow as pa
+
+    from gustcli.campaigns.crosswind.rig import INPUTS, OUTPUTS
+
+    cols = {"t": np.concatenate([r["t"] for r, _, _ in recs])}
+    for j, n in enumerate(INPUTS):
+        cols[f"u_{n}"] = np.concatenate([r["u"][:, j] for r, _, _ in recs])
+    for j, n in enumerate(OUTPUTS):
+        cols[f"y_{n}"] = np.concatenate([r["y"][:, j] for r, _, _ in recs])
+    sizes = [len(r["t"]) for r, _, _ in recs]
+    str_dtype = pd.Series([""]).dtype  # what assigning a str gives
+    if getattr(str_dtype, "storage", None) == "pyarrow":
+        chunks = [pa.repeat(pa.scalar(lab, pa.large_string()), n) for (_, _, lab), n in zip(recs, sizes)]
+        cols["run"] = pd.Series(pa.chunked_array(chunks, type=pa.large_string()), dtype=str_dtype)
+    else:  # pragma: no cover - pandas without the Arrow string default
+        cols["run"] = pd.Series(np.repeat(np.array([lab for _, _, lab in recs], dtype=object), sizes),
+                                dtype=str_dtype)
+    ops = np.array([op for _, op, _ in recs], dtype=float).reshape(-1, 4)
+    for j, name in enumerate(("op_Re", "op_beta", "op_cmu", "op_repeat")):
+        cols[name] = np.repeat(ops[:, j], sizes)
+    return pd.DataFrame(cols)
+
+
+def _run_rows(labels):
+    """Run labels in order of first appearance and the row positions of each, without a Python loop over rows.
+
+    Parameters
+    ----------
+    labels : pandas.Series or array_like, shape (N,)
+        Run label of every row (runs need not be contiguous).
+
+    Returns
+    -------
+    runs : list of str, length R
+        Distinct labels, first appearance first (``dict.fromkeys`` order).
+    rows : list of ndarray of int64, length R
+        Increasing row positions of each run (``groupby(sort=False).indices``).
+    """
+    import pandas as pd
+
+    # factorize codes by first appearance (an element-wise walk over an Arrow string column cost 1.5 s on the
+    # reduced grid); a stable argsort of the codes lists each run's rows in increasing order
+    codes, uniques = pd.factorize(labels)
+    order = np.argsort(codes, kind="stable")
+    ends = np.cumsum(np.bincount(codes, minlength=len(uniques)))
+    return [str(v) for v in uniques], np.split(order, ends[:-1])
 
 
 def identify(params, inputs, ctx):
     """One 4-state 3x3 discrete model per PRBS run (eqs. 22-23), identify_run."""
     from gustcli.artefacts import Arrays
-    from gustcli.ident.api import identify_run
+    from gustcli.ident.api import _blas_threads, identify_run
 
     df = inputs["prbs"].frame
     us = [c for c in df.columns if c.startswith("u_")]
     ys = [c for c in df.columns if c.startswith("y_")]
-    runs = list(dict.fromkeys(df["run"]))
     # rows of each run found once (a boolean mask per run rescanned all N rows, 0.2 s a run at 181 x 60 000);
     # the arrays are copied out in the layout the per-run frame gave (Fortran order), so the models are unchanged
-    rows = df.groupby("run", sort=False).indices
+    runs, rows = _run_rows(df["run"])
     t_all, u_all, y_all = df["t"].to_numpy(), df[us].to_numpy(), df[ys].to_numpy()
     op_all = df[["op_Re", "op_beta", "op_cmu", "op_repeat"]].to_numpy(dtype=float)
     out = {k: [] for k in ("A", "B", "C", "D", "delay", "u_mean", "y_mean", "fit", "op")}
-    for k, lab in enumerate(runs):
-        i = rows[lab]
-        m = identify_run(t_all[i], np.asfortranarray(u_all[i]), np.asfortranarray(y_all[i]),
-                         order=int(params.get("order", 4)),
-                         holdout=float(params.get("holdout", 0.3)), delays=params.get("delays", [0, 0, 0]),
-                         pem=bool(params.get("pem", True)), pem_max_iter=int(params.get("pem_max_iter", 20)),
-                         pem_compiled=True)  # 181 long records: the compiled recursions pay their import
-        for key in ("A", "B", "C", "D", "u_mean", "y_mean", "fit"):
-            out[key].append(np.asarray(getattr(m, key), dtype=float))
-        out["delay"].append(np.asarray(m.delay, dtype=np.int64))
-        out["op"].append(op_all[i[0]].copy())
-        ctx.progress((k + 1) / len(runs))
+    with _blas_threads(1):  # once for all runs (identify_run's own limit rescans the loaded libraries per call)
+        for k, i in enumerate(rows):
+            m = identify_run(t_all[i], np.asfortranarray(u_all[i]), np.asfortranarray(y_all[i]),
+                             order=int(params.get("order", 4)),
+                             holdout=float(params.get("holdout", 0.3)), delays=params.get("delays", [0, 0, 0]),
+                             pem=bool(params.get("pem", True)), pem_max_iter=int(params.get("pem_max_iter", 20)),
+                             pem_compiled=True, blas_threads=None)  # 181 long records: compiled recursions
+            for key in ("A", "B", "C", "D", "u_mean", "y_mean", "fit"):
+                out[key].append(np.asarray(getattr(m, key), dtype=float))
+            out["delay"].append(np.asarray(m.delay, dtype=np.int64))
+            out["op"].append(op_all[i[0]].copy())
+            ctx.progress((k + 1) / len(runs))
     arrays = {k: np.stack(v) for k, v in out.items()}
-    arrays["dt"] = np.array(float(df["t"].iloc[1] - df["t"].iloc[0]))
+    arrays["dt"] = np.array(float(t_all[1] - t_all[0]))
     arrays["runs"] = np.array(runs, dtype=str)
     arrays["inputs"] = np.array([c[2:] for c in us], dtype=str)
     arrays["outputs"] = np.array([c[2:] for c in ys], dtype=str)

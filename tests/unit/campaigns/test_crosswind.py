@@ -169,3 +169,51 @@ def test_prewarped_fit_grid_is_what_tustin_maps_to():
     md = np.abs(wd(np.exp(2j * np.pi * f * 1e-3)))
     mc = np.abs(w(2j * np.pi * prewarp_hz(f, 1e-3)))
     assert_allclose(md, mc, rtol=1e-9)
+
+
+def test_run_rows_keeps_first_appearance_order_and_every_row_of_interleaved_runs():
+    # the identify stage's split of the prbs table: same runs and rows as dict.fromkeys + groupby(sort=False),
+    # also when a run's rows are not one contiguous block
+    import pandas as pd
+
+    from gustcli.campaigns.crosswind.stages import _run_rows
+
+    labels = pd.Series(["b", "b", "a", "c", "a", "b", "c", "c", "a"], dtype=pd.Series([""]).dtype)
+    runs, rows = _run_rows(labels)
+    assert runs == ["b", "a", "c"] == list(dict.fromkeys(labels))
+    ref = labels.groupby(labels, sort=False).indices
+    for lab, idx in zip(runs, rows):
+        assert idx.tolist() == ref[lab].tolist()
+    assert sorted(np.concatenate(rows).tolist()) == list(range(labels.size))
+    assert [r.tolist() for r in rows] == [[0, 1, 5], [2, 4, 8], [3, 6, 7]]
+
+
+def test_acquire_table_is_one_block_per_run_in_point_order():
+    # acquire's table assembled column-wise: each run one contiguous block of its record, labels and
+    # operating-point columns constant over the block, the run columns as prbs_run returns them
+    from gustcli.campaigns.crosswind import stages
+
+    class Ctx:
+        def progress(self, f):
+            pass
+
+    par = dict(seed=3, duration_s=0.2, amplitude=0.6, clock=1, repeats=1, Re=4e5, beta=[0.0, 10.0], cmu=[0.02])
+    tab = stages.acquire(par, {}, Ctx())["prbs"]
+    df = tab.frame
+    assert list(df.columns) == ["t", "u_r", "u_l", "u_ul", "y_cD", "y_cS", "y_cN", "run", "op_Re", "op_beta",
+                                "op_cmu", "op_repeat"]
+    assert list(dict.fromkeys(df["run"])) == ["Re4e5_b0_c0.02_r0", "Re4e5_b10_c0.02_r0", "Re4e5_b0_c0.02_r1"]
+    n = 200
+    assert len(df) == 3 * n
+    p = rig.RigParams()
+    for k, (b, rep) in enumerate([(0.0, 0), (10.0, 0), (0.0, 1)]):
+        blk = df.iloc[k * n:(k + 1) * n]
+        idx = 400 * 100000 + int(round(b * 10)) * 1000 + 200 * 10 + rep
+        run = rig.prbs_run(rig.OperatingPoint(idx, 4e5, b, 0.02, rep), duration=0.2, amplitude=0.6, clock=1,
+                           seed=3, p=p)
+        assert np.array_equal(blk["t"].to_numpy(), run["t"])
+        assert np.array_equal(blk[["u_r", "u_l", "u_ul"]].to_numpy(), run["u"])
+        assert np.array_equal(blk[["y_cD", "y_cS", "y_cN"]].to_numpy(), run["y"])
+        assert set(blk["run"]) == {stages._label(4e5, b, 0.02, rep)}
+        assert np.array_equal(blk[["op_Re", "op_beta", "op_cmu", "op_repeat"]].to_numpy(),
+                              np.tile([4e5, b, 0.02, float(rep)], (n, 1)))

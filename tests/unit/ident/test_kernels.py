@@ -68,3 +68,28 @@ def test_compiled_pem_follows_the_numpy_pem():
     assert_allclose(i2["cost"], i1["cost"], rtol=1e-10)
     for a, b in zip(pem.modal_to_ss(m1), pem.modal_to_ss(m2)):
         assert_allclose(b, a, rtol=0, atol=1e-8 * max(np.abs(a).max(), 1e-300))
+
+
+@pytest.mark.parametrize("ft", [True, False])
+def test_real_modes_in_real_arithmetic_give_the_complex_recursion_bit_for_bit(ft):
+    # the real-mode path of _simulate against the complex path forced on every mode
+    mod, u = _model(ft, seed=6, T=900)
+    real = kernels._real_modes(mod)
+    assert real.tolist() == (~PAIR).tolist()
+    args = [np.ascontiguousarray(a) for a in (mod.lam, mod.pair)]
+    rest = (np.ascontiguousarray(mod.bt, complex), np.ascontiguousarray(mod.ct, complex), np.asarray(mod.D, float),
+            np.ascontiguousarray(mod.xi0, complex), np.asarray(mod.off, float), np.ascontiguousarray(u.T),
+            bool(np.any(mod.feedthrough)))
+    fast = kernels._simulate(*args, real, *rest)
+    slow = kernels._simulate(*args, np.zeros_like(real), *rest)
+    assert fast.tobytes() == slow.tobytes()
+    assert fast.tobytes() == kernels.simulate(mod, u).tobytes()
+
+
+def test_a_real_pole_with_a_complex_state_is_not_a_real_mode():
+    mod, _ = _model(False, seed=7)
+    mod.xi0[1] = mod.xi0[1] + 0.5j  # index 1: a real pole (PAIR False)
+    assert not kernels._real_modes(mod)[1]
+    mod, _ = _model(False, seed=7)
+    mod.bt[3, 0] += 1e-3j
+    assert not kernels._real_modes(mod)[3]
