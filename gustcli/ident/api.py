@@ -323,7 +323,9 @@ def identify_run(t, u, y, *, order="auto", max_delay=30, holdout=0.3, delays=Non
         Run the PEM's recursions compiled (``compiled`` of
         :func:`gustcli.ident.pem.pem_refine`: the same model to round-off, about 3x
         faster per iteration, a one-time ~0.3 s numba import); for callers fitting many
-        long runs.
+        long runs.  The model simulations of the validation fits, and with a single
+        ``init`` weighting the subspace model's cost in ``info["init_costs"]``, use the
+        compiled recursion too.
 
     Returns
     -------
@@ -457,9 +459,10 @@ def max_supported_order(n_est, m, p, nft=0):
     return n
 
 
-def _est_cost(mod, ue, ye):
-    """Output-error cost per output (sum of squares on the estimation data)."""
-    return np.sum((ye - simulate_modal(mod, ue)) ** 2, axis=0)
+def _est_cost(mod, ue, ye, compiled=False):
+    """Output-error cost per output (sum of squares on the estimation data); ``compiled`` as in
+    :func:`gustcli.ident.pem.simulate_modal`."""
+    return np.sum((ye - simulate_modal(mod, ue, compiled)) ** 2, axis=0)
 
 
 def _observability(ue, ye, s, w, cache):
@@ -471,14 +474,17 @@ def _observability(ue, ye, s, w, cache):
     return cache[w]
 
 
-def _initial_model(ue, ye, n, s, weightings, ft, stabilise, cache, score=None):
+def _initial_model(ue, ye, n, s, weightings, ft, stabilise, cache, score=None, compiled=False):
     """Subspace models for each weighting; returns (best model, its weighting, all costs).
 
     ``cache`` holds this horizon's LQ factor and observability bases (shared by
     the weightings, the state regressions and later calls).  ``score(mod)``
     (smaller is better) ranks the candidates; default the estimation-data
-    output error.
+    output error, simulated by the compiled recursion if ``compiled`` and there is a
+    single weighting (the cost then only informs, ``info["init_costs"]``; a ranking
+    stays on the NumPy simulation so that round-off cannot reorder candidates).
     """
+    fast = bool(compiled) and len(weightings) == 1
     best, best_w, costs = None, None, {}
     for w in weightings:
         try:
@@ -497,7 +503,7 @@ def _initial_model(ue, ye, n, s, weightings, ft, stabilise, cache, score=None):
         except (IdentificationError, np.linalg.LinAlgError):
             continue
         with np.errstate(over="ignore", invalid="ignore"):
-            c = float(np.sum(_est_cost(mod, ue, ye))) if score is None else float(score(mod))
+            c = float(np.sum(_est_cost(mod, ue, ye, fast))) if score is None else float(score(mod))
         costs[w] = c if np.isfinite(c) else np.inf
         if best is None or costs[w] < costs[best_w]:
             best, best_w = mod, w
@@ -652,7 +658,7 @@ def _identify(t, u, y, dt, order, max_delay, holdout, delays, pem, max_order, ho
         mod, w_used, costs = None, None, {}
         for sh in horizons:  # block rows chosen by the data too (same criterion)
             try:
-                mh, wh, ch = _initial_model(ue, ye, n, sh, weightings, ft, True, caches[sh], score)
+                mh, wh, ch = _initial_model(ue, ye, n, sh, weightings, ft, True, caches[sh], score, compiled)
             except IdentificationError:
                 continue
             costs.update({f"{k}@{sh}": v for k, v in ch.items()})
@@ -664,7 +670,8 @@ def _identify(t, u, y, dt, order, max_delay, holdout, delays, pem, max_order, ho
         cands.append(("stabilised", mod))
         if allow_unstable:
             sw = int(w_used.split("@")[1])
-            raw, _, _ = _initial_model(ue, ye, n, sw, (w_used.split("@")[0],), ft, False, caches.setdefault(sw, {}))
+            raw, _, _ = _initial_model(ue, ye, n, sw, (w_used.split("@")[0],), ft, False, caches.setdefault(sw, {}),
+                                       compiled=compiled)
             if np.any(np.abs(raw.lam) >= 1.0):
                 cands.append(("unstable", raw))
         sv = _observability(ue, ye, s, "moesp", cache)[1]
