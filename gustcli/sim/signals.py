@@ -5,6 +5,8 @@ shapes are smooth, dimensionless building blocks that a rig scales to its own
 units.
 """
 
+import functools
+
 import numpy as np
 
 __all__ = ["lfsr_sequence", "prbs", "smooth_step", "one_minus_cosine", "delay_signal"]
@@ -32,20 +34,38 @@ def lfsr_sequence(nbits, state=1):
     -------
     bits : ndarray of int8, shape (2**nbits - 1,)
         Values in {0, 1}.
+
+    Every non-zero register state lies on the one cycle of a maximum-length register, so the
+    sequence from ``state`` is the sequence from state 1 rotated to where ``state`` occurs on it;
+    that cycle is stepped once per register length and process (:func:`_lfsr_cycle`).
     """
     if nbits not in _TAPS:
         raise ValueError(f"nbits must be in {sorted(_TAPS)}, got {nbits}")
     period = 2**nbits - 1
     reg = int(state) % period or 1
+    bits, where = _lfsr_cycle(nbits)
+    return np.roll(bits, -int(where[reg]))
+
+
+@functools.lru_cache(maxsize=None)
+def _lfsr_cycle(nbits):
+    """The register's cycle from state 1: output bits (int8, period) and the step at which each state
+    occurs (int64, indexed by state; both read-only)."""
+    period = 2**nbits - 1
     taps = _TAPS[nbits]
     out = np.empty(period, dtype=np.int8)
+    where = np.zeros(period + 1, dtype=np.int64)
+    reg = 1
     for k in range(period):
+        where[reg] = k
         out[k] = reg & 1
         fb = 0
         for t in taps:
             fb ^= (reg >> (nbits - t)) & 1
         reg = (reg >> 1) | (fb << (nbits - 1))
-    return out
+    out.flags.writeable = False
+    where.flags.writeable = False
+    return out, where
 
 
 def prbs(n, *, clock=1, nbits=11, seed=1, amplitude=1.0, offset=0.0):

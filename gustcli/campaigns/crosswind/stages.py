@@ -89,7 +89,7 @@ def _prbs_frame(recs):
     ops = np.array([op for _, op, _ in recs], dtype=float).reshape(-1, 4)
     for j, name in enumerate(("op_Re", "op_beta", "op_cmu", "op_repeat")):
         cols[name] = np.repeat(ops[:, j], sizes)
-    return pd.DataFrame(cols)
+    return pd.DataFrame(cols, copy=False)  # columns kept as they are (no consolidation copy: only serialised)
 
 
 def _run_rows(labels):
