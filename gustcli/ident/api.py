@@ -323,7 +323,9 @@ def identify_run(t, u, y, *, order="auto", max_delay=30, holdout=0.3, delays=Non
         Run the PEM's recursions compiled (``compiled`` of
         :func:`gustcli.ident.pem.pem_refine`: the same model to round-off, about 3x
         faster per iteration, a one-time ~0.3 s numba import); for callers fitting many
-        long runs.
+        long runs.  The model simulations of the validation fits, and with a single
+        ``init`` weighting the subspace model's cost in ``info["init_costs"]``, use the
+        compiled recursion too.
 
     Returns
     -------
@@ -457,9 +459,10 @@ def max_supported_order(n_est, m, p, nft=0):
     return n
 
 
-def _est_cost(mod, ue, ye):
-    """Output-error cost per output (sum of squares on the estimation data)."""
-    return np.sum((ye - simulate_modal(mod, ue)) ** 2, axis=0)
+def _est_cost(mod, ue, ye, compiled=False):
+    """Output-error cost per output (sum of squares on the estimation data); ``compiled`` as in
+    :func:`gustcli.ident.pem.simulate_modal`."""
+    return np.sum((ye - simulate_modal(mod, ue, compiled)) ** 2, axis=0)
 
 
 def _observability(ue, ye, s, w, cache):
@@ -471,14 +474,17 @@ def _observability(ue, ye, s, w, cache):
     return cache[w]
 
 
-def _initial_model(ue, ye, n, s, weightings, ft, stabilise, cache, score=None):
+def _initial_model(ue, ye, n, s, weightings, ft, stabilise, cache, score=None, compiled=False):
     """Subspace models for each weighting; returns (best model, its weighting, all costs).
 
     ``cache`` holds this horizon's LQ factor and observability bases (shared by
     the weightings, the state regressions and later calls).  ``score(mod)``
     (smaller is better) ranks the candidates; default the estimation-data
-    output error.
+    output error, simulated by the compiled recursion if ``compiled`` and there is a
+    single weighting (the cost then only informs, ``info["init_costs"]``; a ranking
+    stays on the NumPy simulation so that round-off cannot reorder candidates).
     """
+    fast = bool(compiled) and len(weightings) == 1
     best, best_w, costs = None, None, {}
     for w in weightings:
         try:
@@ -497,7 +503,7 @@ def _initial_model(ue, ye, n, s, weightings, ft, stabilise, cache, score=None):
         except (IdentificationError, np.linalg.LinAlgError):
             continue
         with np.errstate(over="ignore", invalid="ignore"):
-            c = float(np.sum(_est_cost(mod, ue, ye))) if score is None else float(score(mod))
+            c = float(np.sum(_est_cost(mod, ue, ye, fast))) if score is None else float(score(mod))
         costs[w] = c if np.isfinite(c) else np.inf
         if best is None or costs[w] < costs[best_w]:
             best, best_w = mod, w
@@ -652,7 +658,7 @@ def _identify(t, u, y, dt, order, max_delay, holdout, delays, pem, max_order, ho
         mod, w_used, costs = None, None, {}
         for sh in horizons:  # block rows chosen by the data too (same criterion)
             try:
-                mh, wh, ch = _initial_model(ue, ye, n, sh, weightings, ft, True, caches[sh], score)
+                mh, wh, ch = _initial_model(ue, ye, n, sh, weightings, ft, True, caches[sh], score, compiled)
             except IdentificationError:
                 continue
             costs.update({f"{k}@{sh}": v for k, v in ch.items()})
@@ -664,32 +670,39 @@ def _identify(t, u, y, dt, order, max_delay, holdout, delays, pem, max_order, ho
         cands.append(("stabilised", mod))
         if allow_unstable:
             sw = int(w_used.split("@")[1])
-            raw, _, _ = _initial_model(ue, ye, n, sw, (w_used.split("@")[0],), ft, False, caches.setdefault(sw, {}))
+            raw, _, _ = _initial_model(ue, ye, n, sw, (w_used.split("@")[0],), ft, False, caches.setdefault(sw, {}),
+                                       compiled=compiled)
             if np.any(np.abs(raw.lam) >= 1.0):
                 cands.append(("unstable", raw))
         sv = _observability(ue, ye, s, "moesp", cache)[1]
-        entries = []  # (validation fit, stable, model, subspace fit, pem info, pem used, tag)
+        # (validation fit, stable, model, subspace fit, pem info, pem used, tag, output over the whole run):
+        # every candidate is simulated once; the kept one's output also gives the final fits
+        entries = []
 
-        def vfit(mm):
+        def vfit(fits):
             with np.errstate(over="ignore", invalid="ignore"):
-                fv = float(np.mean(fit_percent(yk[val], simulate_modal(mm, ud, compiled)[val])))
+                fv = float(np.mean(fits))
             return fv if np.isfinite(fv) else -np.inf
 
         for tag, mod in cands:
-            fit_sub = fit_percent(yk[val], simulate_modal(mod, ud, compiled)[val])
+            y_sub = simulate_modal(mod, ud, compiled)
+            fit_sub = fit_percent(yk[val], y_sub[val])
             st0 = bool(np.all(np.abs(mod.lam) < 1.0))
-            entries.append((vfit(mod), st0, mod, fit_sub, None, False, tag))
+            entries.append((vfit(fit_sub), st0, mod, fit_sub, None, False, tag, y_sub))
             if pem:
                 try:
                     cand, pem_info = pem_refine(mod, ue, ye, max_iter=pem_max_iter, compiled=compiled)
                     stable = bool(np.all(np.abs(cand.lam) < 1.0))
                     pem_info["stable"] = stable
                     if stable or allow_unstable:
-                        entries.append((vfit(cand), stable, cand, fit_sub, pem_info, True, tag))
+                        with np.errstate(over="ignore", invalid="ignore"):
+                            y_pem = simulate_modal(cand, ud, compiled)
+                            fit_pem = fit_percent(yk[val], y_pem[val])
+                        entries.append((vfit(fit_pem), stable, cand, fit_sub, pem_info, True, tag, y_pem))
                     else:
-                        entries[-1] = entries[-1][:4] + (pem_info, False, tag)
+                        entries[-1] = entries[-1][:4] + (pem_info, False, tag, y_sub)
                 except IdentificationError as exc:
-                    entries[-1] = entries[-1][:4] + ({"error": str(exc)}, False, tag)
+                    entries[-1] = entries[-1][:4] + ({"error": str(exc)}, False, tag, y_sub)
         # a stable model unless an unstable one fits the validation data by far better (an unstable
         # plant: a stable model cannot follow it); UNSTABLE_MARGIN percentage points of mean fit
         stab = [e for e in entries if e[1]]
@@ -700,9 +713,10 @@ def _identify(t, u, y, dt, order, max_delay, holdout, delays, pem, max_order, ho
             if best is None or bu[0] > best[0] + UNSTABLE_MARGIN:
                 best = bu
         best = best[:1] + best[2:]
-        _, mod, fit_sub, pem_info, used, tag = best
+        _, mod, fit_sub, pem_info, used, tag, yhat = best
         return dict(mod=mod, n=n, scores=scores, fit_sub=fit_sub, pem_info=pem_info, used=used,
-                    k0=k0, N=N, n_est=n_est, ud=ud, yk=yk, val=val, sv=sv, init=w_used, init_costs=costs)
+                    k0=k0, N=N, n_est=n_est, ud=ud, yk=yk, val=val, sv=sv, init=w_used, init_costs=costs,
+                    yhat=yhat)
 
     r = fit_at(delay, ft, None if order == "auto" else n_max)
     if estimated and refine:
@@ -726,8 +740,8 @@ def _identify(t, u, y, dt, order, max_delay, holdout, delays, pem, max_order, ho
     if not stable and not allow_unstable:
         raise IdentificationError(f"identified model is unstable (max |pole| = {np.abs(mod.lam).max():.6f})")
 
+    yhat = r["yhat"]  # simulate_modal(mod, ud, compiled), kept from the candidate comparison
     with np.errstate(over="ignore", invalid="ignore"):
-        yhat = simulate_modal(mod, ud, compiled)
         fit = fit_percent(yk[val], yhat[val])
         fit_est = fit_percent(yk[:n_est], yhat[:n_est])
     A, Bs, Cs, Ds, x0 = modal_to_ss(mod)
