@@ -11,7 +11,7 @@ replays list scheduling on ``-j`` ideal workers (no start-up, no contention):
 It prints the serial sum, both makespans, the critical path (a lower bound) and sum/j (the other bound), so
 the scheduling gain is seen apart from the machine's load.
 
-    python benchmarks/sim_all_schedule.py --cache-dir C [--jobs 2] [--reduced]
+    python benchmarks/sim_all_schedule.py --cache-dir C [--jobs 2] [--reduced] [--campaign NAME ...]
 """
 
 import argparse
@@ -24,9 +24,11 @@ from gustcli.pipeline.campaign import find_project_root, list_campaigns, load_ca
 from gustcli.pipeline.runner import _Job, _previous_cost, _priorities
 
 
-def _jobs(root, cache_dir, reduced):
+def _jobs(root, cache_dir, reduced, only=None):
     names = [n for n, _, _ in list_campaigns(root)]
     names = [n for n in names if n != "demo"] + (["demo"] if "demo" in names else [])  # as report --all
+    if only:
+        names = [n for n in names if n in only]
     jobs = [_Job(k, load_campaign(root, n, reduced=reduced), Cache(cache_dir), None) for k, n in enumerate(names)]
     cost = {}
     for j in jobs:
@@ -68,9 +70,10 @@ def main(argv=None):
     ap.add_argument("--cache-dir", required=True, type=Path)
     ap.add_argument("--jobs", "-j", type=int, default=2)
     ap.add_argument("--reduced", action="store_true")
+    ap.add_argument("--campaign", action="append", help="only this campaign (repeatable); default: all")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
-    jobs, cost = _jobs(find_project_root(), a.cache_dir, a.reduced)
+    jobs, cost = _jobs(find_project_root(), a.cache_dir, a.reduced, a.campaign)
     serial_prio = _priorities(jobs, parallel=False)
     per_campaign = sum(_replay([j], cost, a.jobs, serial_prio, None) for j in jobs)
     # the one-graph priority from the same recorded costs (a warm cache's records), and from unit costs (cold)
