@@ -19,7 +19,7 @@ from pathlib import Path
 from ..errors import GustError, StageError
 
 __all__ = ["execute_instance", "compute_remote", "SerialExecutor", "ProcessExecutor", "DaskExecutor",
-           "make_executor", "stage_running", "package_code_hash", "worker_identity"]
+           "make_executor", "stage_running", "package_code_hash", "worker_identity", "pool_context"]
 
 _stage_threads = []
 
@@ -185,10 +185,36 @@ def _worker_init():
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-class ProcessExecutor:
-    """A local process pool (``-j N``), spawn context for clean workers, started on first use.
+def pool_context(method=None, preload=()):
+    """The multiprocessing context of the local pool: ``forkserver`` where the platform has it, else ``spawn``.
 
-    While the pool is not up, :meth:`can_inline` is true and the runner may compute a lone instance (nothing
+    A forkserver is a fresh interpreter (started like a spawned process, so it inherits no thread or state of
+    this one) that imports ``preload`` once and forks each worker from itself: the workers are as clean as
+    spawned ones without each paying the imports (numpy, scipy, python-control, numba: about 3 s of CPU per
+    worker for tdt2025).  ``method`` forces one (benchmarks, tests).
+    """
+    import multiprocessing as mp
+
+    if method is None:
+        method = "forkserver" if "forkserver" in mp.get_all_start_methods() else "spawn"
+    ctx = mp.get_context(method)
+    if method == "forkserver":
+        ctx.set_forkserver_preload(list(preload))  # no effect once this process's forkserver is up
+    return ctx
+
+
+class ProcessExecutor:
+    """A local process pool (``-j N``) of ``N`` workers, started on first use, forkserver context (spawn
+    where the platform has no forkserver; see :func:`pool_context`).
+
+    Each worker is a one-process pool of its own, so the executor chooses where an instance runs: an instance
+    whose task names an ``affinity`` key (:func:`gustcli.pipeline.runner.affinity_key`: instances that share
+    per-process memos, e.g. the rows of one gust frequency) goes to a free worker that already ran that key,
+    and :meth:`holds_elsewhere` tells the runner to pick other work while the only worker holding the key is
+    busy — the memo is then computed once instead of once per worker.  Placement changes no result: every
+    memo is a pure function of its key.
+
+    While no worker is up, :meth:`can_inline` is true and the runner may compute a lone instance (nothing
     else ready or running) in this process instead (:meth:`submit_inline`, the serial executor's path): a
     campaign that is one chain of instances then never pays the pool's start-up, and one that fans out
     starts the pool when two instances can first run at once.  The pool is started once per run, for every
@@ -198,30 +224,74 @@ class ProcessExecutor:
 
     name = "process"
 
-    def __init__(self, jobs):
+    def __init__(self, jobs, context=None):
         self.jobs = self.slots = jobs
-        self.pool = None
+        self.method = context
+        self.workers = [None] * jobs  # one single-process pool per worker, started when first needed
+        self.running = [None] * jobs  # the future each worker computes, or None
+        self.seen = [set() for _ in range(jobs)]  # affinity keys each worker has run
         self.pool_starts = 0
+        self.preload = []
         self._inline = SerialExecutor()
 
-    def _start(self):
-        import multiprocessing as mp
+    def prepare(self, uses):
+        """The stage names the run may compute: their modules and declared imports
+        (:data:`gustcli.stages.registry.PRELOAD`) are what the forkserver preloads."""
+        from ..stages.registry import PRELOAD, STAGES
+
+        for u in sorted(set(uses)):
+            for m in (*PRELOAD.get(u, ()), STAGES[u].module):
+                if m not in self.preload:
+                    self.preload.append(m)
+
+    def _free(self):
+        return [w for w in range(self.jobs) if self.running[w] is None or self.running[w].done()]
+
+    def _start(self, w):
         from concurrent.futures import ProcessPoolExecutor
 
-        if self.pool is None:
-            self.pool_starts += 1
-            self.pool = ProcessPoolExecutor(max_workers=self.jobs, mp_context=mp.get_context("spawn"),
-                                            initializer=_worker_init)
-        return self.pool
+        if self.workers[w] is None:
+            if not any(self.workers):
+                self.pool_starts += 1
+            self.workers[w] = ProcessPoolExecutor(max_workers=1, mp_context=pool_context(self.method, self.preload),
+                                                  initializer=_worker_init)
+        return self.workers[w]
+
+    def _choose(self, key):
+        """The free worker for an instance of affinity ``key``: one that ran ``key``, else a running worker
+        with the fewest keys, else a new one."""
+        free = self._free()
+        if not free:  # the runner hands out at most `slots` instances; a finished future frees its worker
+            raise RuntimeError("ProcessExecutor.submit with every worker busy")
+        if key is not None:
+            for w in free:
+                if key in self.seen[w]:
+                    return w
+        up = [w for w in free if self.workers[w] is not None]
+        return min(up, key=lambda w: len(self.seen[w])) if up else free[0]
+
+    def holds_elsewhere(self, key):
+        """True if only busy workers have run affinity ``key`` (the runner then prefers other ready work)."""
+        if key is None:
+            return False
+        holders = [w for w in range(self.jobs) if key in self.seen[w]]
+        free = set(self._free())
+        return bool(holders) and not any(w in free for w in holders)
 
     def can_inline(self):
-        return self.pool is None
+        return not any(self.workers)
 
     def submit_inline(self, task):
         return self._inline.submit(task)
 
     def submit(self, task):
-        return self._start().submit(execute_instance, task)
+        key = task.get("affinity")
+        w = self._choose(key)
+        fut = self._start(w).submit(execute_instance, task)
+        self.running[w] = fut
+        if key is not None:
+            self.seen[w].add(key)
+        return fut
 
     def wait_any(self, futures):
         from concurrent.futures import FIRST_COMPLETED, wait
@@ -230,14 +300,16 @@ class ProcessExecutor:
         return list(done)
 
     def close(self, abort=False):
-        if self.pool is None:
-            return
+        pools = [p for p in self.workers if p is not None]
         if abort:
             # ProcessPoolExecutor has no public way to stop running calls; its worker processes are ours
-            for proc in list(getattr(self.pool, "_processes", {}).values()):
-                proc.terminate()
-        self.pool.shutdown(wait=True, cancel_futures=True)
-        self.pool = None
+            for pool in pools:
+                for proc in list(getattr(pool, "_processes", {}).values()):
+                    proc.terminate()
+        for pool in pools:
+            pool.shutdown(wait=True, cancel_futures=True)
+        self.workers = [None] * self.jobs
+        self.running = [None] * self.jobs
 
 
 CONNECT_TIMEOUT_S = 10.0

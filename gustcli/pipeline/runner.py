@@ -11,14 +11,14 @@ from dataclasses import dataclass, field
 
 from ..artefacts import sha256_file
 from ..errors import GustError
-from ..stages.registry import ALWAYS_HASHED, STAGES
+from ..stages.registry import AFFINITY, ALWAYS_HASHED, STAGES
 from .cache import canonical_json, compute_key
 from .closure import closure_hash, stage_closure
 from .codememo import CodeMemo
 from .campaign import resolve_data_path
 from .graph import build_graph
 
-__all__ = ["RunResult", "run_campaign", "run_campaigns", "campaign_status", "upstream_closure"]
+__all__ = ["RunResult", "run_campaign", "run_campaigns", "campaign_status", "upstream_closure", "affinity_key"]
 
 _file_hash_memo = {}
 
@@ -272,6 +272,39 @@ def _priorities(jobs, parallel):
     return prio
 
 
+def affinity_key(campaign, inst):
+    """The instance's affinity key (:data:`gustcli.stages.registry.AFFINITY`): a string naming the campaign and
+    the row values its siblings share, or None.  A process pool runs instances of one key on one worker."""
+    names = AFFINITY.get(inst.uses)
+    if not names or any(n not in inst.row for n in names):
+        return None
+    return canonical_json({"campaign": campaign.name, "row": {n: inst.row[n] for n in names}})
+
+
+#: How many ready instances the runner looks past, at most, for one whose affinity key no busy worker holds.
+AFFINITY_LOOKAHEAD = 64
+
+
+def _pop_ready(ready, jobs, executor):
+    """Pop the highest-priority ready instance, passing over (up to :data:`AFFINITY_LOOKAHEAD`) those whose
+    affinity key only a busy worker holds (``executor.holds_elsewhere``): they wait for that worker while
+    something else runs.  If every candidate waits, the first one runs anyway (no worker idles)."""
+    holds = getattr(executor, "holds_elsewhere", None)
+    first = heapq.heappop(ready)
+    if holds is None:
+        return first
+    passed, item = [], first
+    while holds(affinity_key(jobs[item[1]].campaign, jobs[item[1]].index[item[2]])):
+        passed.append(item)
+        if not ready or len(passed) >= AFFINITY_LOOKAHEAD:
+            item = passed.pop(0)  # the best of those passed over
+            break
+        item = heapq.heappop(ready)
+    for p in passed:
+        heapq.heappush(ready, p)
+    return item
+
+
 def _name_campaign(exc, job, many):
     """Prefix a gustcli error of a multi-campaign run with the campaign it came from (once)."""
     if many and isinstance(exc, GustError) and exc.args and isinstance(exc.args[0], str):
@@ -328,6 +361,8 @@ def run_campaigns(runs, *, until=None, force=False, executor=None, progress=None
     except BaseException:
         executor.close()
         raise
+    if hasattr(executor, "prepare"):  # the stages a pool's forkserver may preload
+        executor.prepare(i.uses for j in jobs for i in j.instances)
     prio = _priorities(jobs, getattr(executor, "jobs", 1) > 1)
     total = sum(len(j.instances) for j in jobs)
     done = [0]
@@ -359,7 +394,7 @@ def run_campaigns(runs, *, until=None, force=False, executor=None, progress=None
             "cache_dir": str(job.cache.root), "key": key, "uses": inst.uses, "stage": inst.stage,
             "instance_id": inst.id, "params": inst.params, "row": inst.row, "inputs": specs,
             "code": code, "force": force, "campaign": campaign.meta, "published": campaign.published,
-            "doc": campaign.doc, "registry_docs": job.registry_docs,
+            "doc": campaign.doc, "registry_docs": job.registry_docs, "affinity": affinity_key(campaign, inst),
         }
         if STAGES[inst.uses].context:
             task["manifests"] = [job.result.manifests[u] for u in upstream_closure(inst, job.index)]
@@ -373,7 +408,7 @@ def run_campaigns(runs, *, until=None, force=False, executor=None, progress=None
         slots = getattr(executor, "slots", None)
         while ready or running:
             while ready and (slots is None or len(running) < slots):
-                _, k, iid = heapq.heappop(ready)
+                _, k, iid = _pop_ready(ready, jobs, executor)
                 job = jobs[k]
                 inst = job.index[iid]
                 try:

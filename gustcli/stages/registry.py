@@ -7,12 +7,13 @@ no file here lists them.
 """
 
 import importlib
+import importlib.util
 import pkgutil
 
 from .base import StageSpec
 from .params import OPTIONAL, REQUIRED, Param  # noqa: F401
 
-__all__ = ["GENERIC_STAGES", "STAGES", "ALWAYS_HASHED", "discover", "get_stage"]
+__all__ = ["GENERIC_STAGES", "STAGES", "AFFINITY", "PRELOAD", "ALWAYS_HASHED", "discover", "get_stage"]
 
 # Files every stage's code hash includes besides its import closure: the artefact format is part of the output.
 ALWAYS_HASHED = ("artefacts.py", "stages/base.py")
@@ -152,7 +153,32 @@ def discover():
     return found
 
 
+def _schedule_hints():
+    """``(affinity, preload)`` of the campaign packages' optional ``schedule`` modules (see ``AFFINITY``, ``PRELOAD``).
+
+    They live apart from the stage code so that they enter no code hash: they decide only where and in which
+    prepared process an instance runs, never what it computes.
+    """
+    from .. import campaigns
+
+    affinity, preload = {}, {}
+    for info in sorted(pkgutil.iter_modules(campaigns.__path__), key=lambda m: m.name):
+        name = f"{campaigns.__name__}.{info.name}"
+        if not info.ispkg or importlib.util.find_spec(f"{name}.schedule") is None:
+            continue
+        mod = importlib.import_module(f"{name}.schedule")
+        affinity.update(getattr(mod, "AFFINITY", {}))
+        for stage in getattr(importlib.import_module(name), "STAGES", {}):
+            preload[stage] = tuple(getattr(mod, "PRELOAD", ()))
+    return affinity, preload
+
+
 STAGES = {**GENERIC_STAGES, **discover()}
+#: Stage name -> row parameters whose values name the per-process memos an instance shares with its siblings
+#: (instances of one campaign with equal values are best run by the same pool worker); and stage name -> the
+#: modules its code imports at run time (heavy imports live inside functions), which a pool's forkserver
+#: imports once for all its workers.
+AFFINITY, PRELOAD = _schedule_hints()
 
 
 def get_stage(name, *, where=None):

@@ -113,20 +113,26 @@ def test_a_bad_data_file_in_one_campaign_is_exit_2_naming_it_and_nothing_is_publ
     assert not out.exists() or not list(out.rglob("*.html")), list(out.rglob("*"))
 
 
-def _pool_workers(pid):
-    """The process-pool workers among ``pid``'s children (not multiprocessing's resource tracker, which leaves
-    on its own once its parent has gone)."""
-    found = []
+def _children(pid):
     try:
-        kids = [int(p) for p in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+        return [int(p) for p in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
     except OSError:
-        return found
-    for k in kids:
+        return []
+
+
+def _pool_workers(pid):
+    """The process-pool workers of ``pid``: its spawned children, or the children of its forkserver (not
+    multiprocessing's resource tracker, which leaves on its own once its parent has gone)."""
+    found = []
+    for k in _children(pid):
         try:
-            if b"spawn_main" in Path(f"/proc/{k}/cmdline").read_bytes():
-                found.append(k)
+            cmd = Path(f"/proc/{k}/cmdline").read_bytes()
         except OSError:
-            pass
+            continue
+        if b"spawn_main" in cmd:
+            found.append(k)
+        elif b"forkserver" in cmd:
+            found += _children(k)
     return found
 
 
