@@ -22,6 +22,7 @@ __all__ = [
     "log_freq_axis",
     "db_axis",
     "abs_axis",
+    "plain_log_ticks",
     "plain_text",
 ]
 
@@ -153,6 +154,45 @@ def plain_text(s) -> str:
     return str(s).replace("$", r"\$")
 
 
+def _plain_log_formatter():
+    """A log-axis tick formatter writing plain text: ``0.1``, ``1``, ``10``, ``2000``, ``1e-05``.
+
+    matplotlib's default (``LogFormatterSciNotation``) writes every label as mathtext
+    (``$\\mathdefault{10^{1}}$``), and parsing mathtext (pyparsing) was the largest single cost of
+    laying out and saving a frequency plot.  This one keeps the default's rule of *which* ticks get a
+    label (decades; minor ticks only on axes spanning about a decade or less) and writes the number
+    with ``%g`` between 1e-4 and 1e5 (beyond: ``1e-05``-style text, no superscript).
+    """
+    from matplotlib.ticker import LogFormatter
+
+    class PlainLogFormatter(LogFormatter):
+        def _num_to_string(self, x, vmin, vmax):
+            return f"{x:g}" if 1e-4 <= x < 1e5 else f"{x:.0e}"
+
+    return PlainLogFormatter(10.0)  # labelOnlyBase=False, as matplotlib's default major and minor formatters
+
+
+def plain_log_ticks(ax, which: str = "x"):
+    """Label a log axis in plain text instead of mathtext (same labelled ticks; see :func:`_plain_log_formatter`).
+
+    Call after ``set_xscale("log")``/``set_yscale("log")`` (setting the scale resets the formatters).
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+    which : {"x", "y"}
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
+    axis = ax.xaxis if which == "x" else ax.yaxis
+    if axis.get_scale() == "log":
+        axis.set_major_formatter(_plain_log_formatter())
+        axis.set_minor_formatter(_plain_log_formatter())
+    return ax
+
+
 def log_freq_axis(ax, label: str = "Frequency [Hz]", which: str = "x"):
     """Logarithmic frequency axis labelled in hertz.
 
@@ -173,7 +213,7 @@ def log_freq_axis(ax, label: str = "Frequency [Hz]", which: str = "x"):
     else:
         ax.set_yscale("log")
         ax.set_ylabel(plain_text(label))
-    return ax
+    return plain_log_ticks(ax, which)
 
 
 def db_axis(ax, quantity: str = "Magnitude"):
@@ -215,4 +255,5 @@ def abs_axis(ax, quantity: str = "Magnitude", unit: str = "", log: bool = True):
     ax.set_ylabel(plain_text(text))
     if log:
         ax.set_yscale("log")
+        plain_log_ticks(ax, "y")
     return ax

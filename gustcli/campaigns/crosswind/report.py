@@ -224,7 +224,7 @@ def _scales(v):
 def _sweep_figure(v, published):
     """Figure: the W_U-scale sweep (gamma and its floor, bandwidths, |S| > 1 band, ||W_T T||, peak blowing)."""
     from gustcli.report.figures import from_matplotlib
-    from gustcli.report.style import COLORS, new_figure, plain_text, style_context
+    from gustcli.report.style import COLORS, new_figure, plain_log_ticks, plain_text, style_context
 
     sc = np.array(_scales(v))
     g = lambda k: np.array([v.get((f"W_U ×{x:g}", k), np.nan) for x in sc])
@@ -247,6 +247,7 @@ def _sweep_figure(v, published):
                 if y is not None:
                     ax.axhline(y, color=COLORS[i % len(COLORS)], ls="--", lw=0.9, label=plain_text(lab))
             ax.set_xscale("log")
+            plain_log_ticks(ax, "x")
             ax.set_ylabel(plain_text(ylabel))
             ax.legend(loc="best", fontsize=7)
         np.atleast_1d(axes)[-1].set_xlabel("W_U scale (1 = eq. 33 as printed) [1]")
