@@ -188,19 +188,46 @@ def sanitize_svg(
     return ET.tostring(root, encoding="unicode", short_empty_elements=True)
 
 
+def _constrained_once(fig) -> None:
+    """matplotlib's constrained layout, solved once (two measurement passes)."""
+    fig.get_layout_engine().execute(fig)
+
+
+def _grid_layout(fig) -> None:
+    """:func:`gustcli.report.layout.grid_layout` (one measurement pass), else the constrained layout."""
+    from .layout import grid_layout
+
+    engine = fig.get_layout_engine()
+    fig.set_layout_engine(None)
+    if not grid_layout(fig, _renderer(fig)):
+        fig.set_layout_engine(engine)
+        _constrained_once(fig)
+
+
+#: How :func:`_freeze_layout` solves a constrained figure's layout (the benchmark swaps in the old way).
+_solve_layout = _grid_layout
+
+
 def _freeze_layout(fig) -> bool:
-    """Run the figure's constrained layout once and fix the result; True if it had one.
+    """Lay out a figure made with constrained layout once and fix the result; True if it had one.
 
     With a layout engine, ``savefig`` draws the figure twice (a hidden draw for the layout, then
     the real one, which lays out again) and a "tight" bounding box adds a third pass.  The
-    layout is solved here once, from text extents alone, and then fixed (no engine), so saving
-    draws once; constrained layout already packs the figure, so no tight box is needed.
+    layout is solved here once, from text extents alone (:func:`gustcli.report.layout.grid_layout`,
+    which measures the text once where the constrained layout measures it twice), and then fixed
+    (no engine), so saving draws once; the layout already packs the figure, so no tight box is needed.
     """
+    from matplotlib.layout_engine import ConstrainedLayoutEngine
+
     engine = fig.get_layout_engine()
-    if engine is None or not hasattr(engine, "execute"):
-        return False
-    with style_context():
-        engine.execute(fig)
+    if not isinstance(engine, ConstrainedLayoutEngine):
+        if engine is None or not hasattr(engine, "execute"):
+            return False
+        with style_context():
+            engine.execute(fig)
+    else:
+        with style_context():
+            _solve_layout(fig)
     fig.set_layout_engine(None)
     return fig.get_layout_engine() is None
 
@@ -358,8 +385,10 @@ def _legend_best(ax, max_points: int = 200, **kw):
     pts = []
     for line in ax.get_lines():
         xy = np.asarray(line.get_xydata(), dtype=float)
-        if xy.shape[0] > max_points:
-            xy = xy[:: math.ceil(xy.shape[0] / max_points)]
+        # a line of several curves joined by NaN (_plot_lines_merged): *max_points* per curve
+        cap = max_points * (1 + int(np.count_nonzero(np.isnan(xy[:, 0]))))
+        if xy.shape[0] > cap:
+            xy = xy[:: math.ceil(xy.shape[0] / cap)]
         pts.append(xy[np.isfinite(xy).all(axis=1)])
     for patch in ax.patches:
         b = patch.get_bbox()
@@ -386,6 +415,38 @@ def _finish(fig, *, number, caption, paper_ref, alt) -> Figure:
         fig.clear()
     return Figure(number=int(number), caption=str(caption), paper_ref=str(paper_ref),
                   alt=str(alt or caption), svg=svg)
+
+
+def _plot_lines_merged(ax, x, rows, **kw):
+    """Draw the curves ``rows`` (each shape (F,), over *x*) as one Line2D: rows joined with a NaN between them.
+
+    A NaN breaks a matplotlib line (the next point starts a new sub-path), so the picture is the same
+    curves in the same style, drawn by one artist instead of one per curve: with the 181 models of a
+    singular-value plot the per-artist cost of building and drawing the lines was a third of the
+    figure's rendering time.  (Overlaps of semi-transparent curves no longer darken each other: one
+    path is stroked once.)  Returns the line, or None when *rows* is empty.
+    """
+    rows = [np.asarray(r, dtype=float) for r in rows]
+    if not rows:
+        return None
+    x = np.asarray(x, dtype=float)
+    gap = np.array([np.nan])
+    xs = np.concatenate([piece for _ in rows for piece in (x, gap)][:-1])
+    ys = np.concatenate([piece for r in rows for piece in (r, gap)][:-1])
+    return ax.plot(xs, ys, **kw)[0]
+
+
+def _plot_lines_each(ax, x, rows, **kw):
+    """One Line2D per curve (the rendering before :func:`_plot_lines_merged`; kept for the benchmark)."""
+    label = kw.pop("label", None)
+    out = None
+    for k, r in enumerate(rows):
+        out = ax.plot(x, r, label=label if k == 0 else None, **kw)[0]
+    return out
+
+
+def _plot_lines(ax, x, rows, **kw):
+    return _plot_lines_merged(ax, x, rows, **kw)
 
 
 def _as_models(sigma):
@@ -462,7 +523,7 @@ def sigma_plot(
     with style_context():
         fig, ax = new_figure(figsize)
         # draw order: inliers, outliers, nominal on top
-        first = {"in": True, "out": True}
+        first_out, inliers = True, ([], [])
         for i, s in enumerate(models):
             if i == nom_idx:
                 continue
@@ -474,18 +535,22 @@ def sigma_plot(
                             ls="--" if mask[i] else "-",
                             label=plain_text(labels[i]) if j == 0 else None)
                 continue
-            key = "out" if mask[i] else "in"
+            if not mask[i]:
+                inliers[0].append(ys[0])
+                inliers[1].extend(ys[1:])
+                continue
             for j, yy in enumerate(ys):
                 lab = None
-                if first[key] and j == 0:
-                    cnt = int(mask.sum()) if mask[i] else int(n - mask.sum() - (nom_idx is not None))
-                    lab = f"outliers (n={cnt})" if mask[i] else f"models (n={cnt})"
-                    first[key] = False
-                if mask[i]:
-                    ax.plot(f, yy, color=OUTLIER_COLOR, lw=1.0, ls="--", label=lab, zorder=3)
-                else:
-                    ax.plot(f, yy, color=MUTED_COLOR, lw=0.8 if j == 0 else 0.5,
-                            alpha=0.8, label=lab, zorder=2)
+                if first_out and j == 0:
+                    lab = f"outliers (n={int(mask.sum())})"
+                    first_out = False
+                ax.plot(f, yy, color=OUTLIER_COLOR, lw=1.0, ls="--", label=lab, zorder=3)
+        if inliers[0]:
+            # the largest singular value of every kept model on top of the others, as one line each
+            cnt = int(n - mask.sum() - (nom_idx is not None))
+            _plot_lines(ax, f, inliers[1], color=MUTED_COLOR, lw=0.5, alpha=0.8, zorder=2)
+            _plot_lines(ax, f, inliers[0], color=MUTED_COLOR, lw=0.8, alpha=0.8, zorder=2,
+                        label=f"models (n={cnt})")
         if nom_vals is not None:
             for j, yy in enumerate(_mag(nom_vals, db)):
                 ax.plot(f, yy, color=NOMINAL_COLOR, lw=2.0 if j == 0 else 1.2,
