@@ -409,10 +409,9 @@ def _legend_best(ax, max_points: int = 200, **kw):
 
 
 def _finish(fig, *, number, caption, paper_ref, alt) -> Figure:
-    try:
-        svg = svg_from_matplotlib(fig)
-    finally:
-        fig.clear()
+    # no fig.clear() afterwards: clearing rebuilt every axis (a tenth of the rendering time); the figure
+    # holds no pyplot reference and is collected like any object
+    svg = svg_from_matplotlib(fig)
     return Figure(number=int(number), caption=str(caption), paper_ref=str(paper_ref),
                   alt=str(alt or caption), svg=svg)
 

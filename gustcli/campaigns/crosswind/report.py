@@ -206,10 +206,7 @@ def _panels(x, panels, *, number, caption, paper_ref, xlabel, markers=(), alt=""
     if not alt:
         alt = (f"{len(panels)} stacked panels over {xlabel}: "
                + "; ".join(f"{yl}: {', '.join(map(str, ser))}" for yl, ser in panels) + ".")
-    try:
-        return from_matplotlib(fig, number=number, caption=caption, paper_ref=paper_ref, alt=alt)
-    finally:
-        fig.clear()
+    return from_matplotlib(fig, number=number, caption=caption, paper_ref=paper_ref, alt=alt)
 
 
 def _scales(v):
@@ -257,10 +254,7 @@ def _sweep_figure(v, published):
                "||W_T T||_inf and the largest desired blowing through the gust (dashed: published values). The "
                "headline design is the scale 1 (the printed weights).")
     alt = "Five stacked panels over the W_U scale (log axis): gamma, bandwidths, |S|>1 band edges, ||W_T T||, peak blowing."
-    try:
-        return from_matplotlib(fig, number=14, caption=caption, paper_ref="Fig. 10, sec. 5.1", alt=alt)
-    finally:
-        fig.clear()
+    return from_matplotlib(fig, number=14, caption=caption, paper_ref="Fig. 10, sec. 5.1", alt=alt)
 
 
 def _sweep_table(v, published):
