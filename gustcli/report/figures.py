@@ -232,6 +232,66 @@ def _freeze_layout(fig) -> bool:
     return fig.get_layout_engine() is None
 
 
+def _unlabelled_log_minor(axis):
+    """Minor tick locations of a log *axis* inside its view, if none of them gets a label; else None."""
+    if axis.get_scale() != "log":
+        return None
+    lo, hi = sorted(axis.get_view_interval())
+    locs = [float(x) for x in axis.get_minorticklocs() if lo <= x <= hi]
+    if any(axis.get_minor_formatter().format_ticks(locs)):
+        return None
+    return locs
+
+
+def _minor_log_ticks_as_lines(fig) -> None:
+    """Draw the unlabelled minor ticks and minor grid of log axes as two artists per axis, not one Tick each.
+
+    A log axis over 4-5 decades has 30-40 minor ticks, each a matplotlib ``Tick`` of five artists built,
+    updated, measured and drawn one by one: a third of all ticks of a report.  When the formatter
+    labels none of them (axes spanning more than about a decade), the same marks -- outward tick
+    marks of the rc minor size/width/colour on the bottom or left spine, grid lines of the rc grid style
+    if the minor grid is on -- are drawn as one marker line and one line collection, and the axis
+    gets no minor locator.  Needs the final view limits (call after plotting and setting limits).
+    """
+    from matplotlib import lines as mlines
+    from matplotlib import rcParams
+    from matplotlib.collections import LineCollection
+    from matplotlib.ticker import NullLocator
+
+    for ax in fig.axes:
+        for name, axis in (("x", ax.xaxis), ("y", ax.yaxis)):
+            far = "top" if name == "x" else "right"
+            near = "bottom" if name == "x" else "left"
+            if rcParams[f"{name}tick.{far}"] or not rcParams[f"{name}tick.{near}"] \
+                    or rcParams[f"{name}tick.direction"] != "out":
+                continue
+            locs = _unlabelled_log_minor(axis)
+            if locs is None:
+                continue
+            trans = ax.get_xaxis_transform() if name == "x" else ax.get_yaxis_transform()
+            ones = np.ones(len(locs))
+            if axis._minor_tick_kw.get("gridOn", False) and locs:
+                segs = [[(x, 0.0), (x, 1.0)] if name == "x" else [(0.0, x), (1.0, x)] for x in locs]
+                ax.add_collection(LineCollection(
+                    segs, transform=trans, colors=rcParams["grid.color"], linewidths=rcParams["grid.linewidth"],
+                    linestyles=rcParams["grid.linestyle"], alpha=rcParams["grid.alpha"],
+                    zorder=axis.get_zorder(), in_layout=False), autolim=False)
+            if locs:
+                xy = (np.array(locs), 0.0 * ones) if name == "x" else (0.0 * ones, np.array(locs))
+                tick = mlines.Line2D(*xy, transform=trans, linestyle="none",
+                                     marker=mlines.TICKDOWN if name == "x" else mlines.TICKLEFT,
+                                     markersize=rcParams[f"{name}tick.minor.size"],
+                                     markeredgewidth=rcParams[f"{name}tick.minor.width"],
+                                     color=rcParams[f"{name}tick.color"], clip_on=False,
+                                     zorder=axis.get_zorder(), in_layout=False)
+                ax.add_artist(tick)
+            axis.set_minor_locator(NullLocator())
+
+
+#: How the minor ticks of log axes are drawn (the benchmark swaps in matplotlib's Tick per minor tick).
+_minor_ticks = _minor_log_ticks_as_lines
+
+
 def svg_from_matplotlib(fig) -> str:
     """Serialise a matplotlib figure to sanitised SVG text.
 
@@ -244,6 +304,8 @@ def svg_from_matplotlib(fig) -> str:
     str
     """
     buf = io.BytesIO()
+    with style_context():
+        _minor_ticks(fig)
     with style_context(**({"savefig.bbox": "standard"} if _freeze_layout(fig) else {})):
         fig.savefig(buf, format="svg", metadata={"Date": None, "Creator": None})
     return sanitize_svg(buf.getvalue().decode("utf-8"))
