@@ -1,20 +1,23 @@
-"""Benchmark: report figure rendering, the current helpers vs the previous rendering path, same run.
+"""Benchmark: report figure rendering, the current helpers vs the rendering path of 1d768c6, same run.
 
 Figures of report size: a singular-value plot of 181 models x 3 values x 500 frequencies (the
 crosswind model set) with 5 outliers and a nominal, a magnitude plot of 4 responses and 2 weights,
 a 3-line time history of 30 000 samples (decimated to 2000 points per line), a grouped bar
 chart.  Each is rendered to sanitised SVG by ``gustcli.report.figures``:
 
-* **now**: the legend location chosen once on decimated data (``_legend_best``) and the
-  constrained layout solved once and frozen (``_freeze_layout``): one draw per figure;
-* **before** (the peer, same process, same figures): ``ax.legend(loc="best")`` resolved by
-  matplotlib at every draw over every vertex, the layout engine left on (a hidden layout draw
-  plus the real draw, which lays out again) and ``savefig.bbox = "tight"`` (one more pass) --
-  the code before this change, restored by swapping those two helpers.
+* **now**: the layout from one measurement of the text (``gustcli.report.layout.grid_layout``,
+  re-measured only when the ticks change), log-axis tick labels in plain text (no mathtext), the
+  unlabelled minor ticks of log axes as one marker line and one line collection per axis, the
+  kept models of a sigma plot as two NaN-joined lines;
+* **before** (the peer, same process, same figures): the path of 1d768c6, restored by swapping
+  those helpers back -- matplotlib's constrained layout solved once (two measurement passes),
+  ``LogFormatterSciNotation`` mathtext labels, a ``Tick`` per minor tick, a ``Line2D`` per curve.
+  (1d768c6 also cleared each figure after saving; that is not restored.)
 
 Times are CPU seconds of this process (best of ``--repeat``, round robin), less disturbed by
 other processes than wall time on a shared machine.  Run:
-``python benchmarks/bench_figures.py [--repeat 3] [--json]``.
+``python benchmarks/bench_figures.py [--repeat 3] [--json]``.  The report stage on a campaign's real
+inputs: ``benchmarks/bench_report_stage.py``.
 """
 
 import argparse
@@ -51,14 +54,18 @@ def cases():
 
 @contextmanager
 def before():
-    """The previous rendering path: matplotlib's per-draw "best" legend, layout engine kept, tight box."""
-    lb, fl = F._legend_best, F._freeze_layout
-    F._legend_best = lambda ax, max_points=200, **kw: ax.legend(loc="best", **kw)
-    F._freeze_layout = lambda fig: False
+    """The rendering path of 1d768c6: constrained layout, mathtext log labels, Tick per minor tick, Line2D per curve."""
+    from gustcli.report import style as S
+
+    saved = (F._solve_layout, F._minor_ticks, F._plot_lines, S.plain_log_ticks)
+    F._solve_layout = F._constrained_once
+    F._minor_ticks = lambda fig: None
+    F._plot_lines = F._plot_lines_each
+    S.plain_log_ticks = lambda ax, which="x": ax
     try:
         yield
     finally:
-        F._legend_best, F._freeze_layout = lb, fl
+        F._solve_layout, F._minor_ticks, F._plot_lines, S.plain_log_ticks = saved
 
 
 def main(argv=None):

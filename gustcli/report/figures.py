@@ -506,8 +506,8 @@ def _plot_lines_each(ax, x, rows, **kw):
     return out
 
 
-def _plot_lines(ax, x, rows, **kw):
-    return _plot_lines_merged(ax, x, rows, **kw)
+#: How sigma_plot draws a group of curves of one style (the benchmark swaps in :func:`_plot_lines_each`).
+_plot_lines = _plot_lines_merged
 
 
 def _as_models(sigma):

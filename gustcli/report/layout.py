@@ -5,7 +5,8 @@ title, legend) twice -- once at the default positions, once more after the first
 draw measures it a third time.  Laying out and saving a report figure spent more than half its time
 there.  :func:`grid_layout` measures once, places the grid, and measures again only when that
 could have changed the text: when a tick locator, given the new axes size, chooses other ticks
-(then their labels, and their widths, may differ).  The result is the same kind of layout -- equal
+(then their labels, and their widths, may differ), or when an axis label or title is longer than
+its side of the frame (its overhang then changes with the axes size).  The result is the same kind of layout -- equal
 cells, every axes' decorations inside the figure and clear of its neighbours', ``pad`` of white
 space around each -- and a pure function of the figure, so every executor writes the same SVG.
 
@@ -57,6 +58,23 @@ def _ticks(fig):
                 locs = tuple(float(x) for x in which.locator())
                 out.append((locs, tuple(which.formatter.format_ticks(list(locs)))))
     return out
+
+
+def _labels_outgrow_frames(fig, renderer):
+    """True if an axis label or title is longer than its side of the frame.
+
+    Such a label (centred on its side) overhangs by half the difference, which changes with the axes
+    size: then the layout is measured again at the new size, like the constrained layout does.
+    """
+    for ax in fig.axes:
+        frame = ax.get_window_extent(renderer)
+        for text, along in ((ax.xaxis.label, "w"), (ax.yaxis.label, "h"), (ax.title, "w"), (ax._left_title, "w")):
+            if not text.get_visible() or not text.get_text():
+                continue
+            ext = text.get_window_extent(renderer)
+            if (ext.width > frame.width) if along == "w" else (ext.height > frame.height):
+                return True
+    return False
 
 
 def _overhangs(fig, cells, renderer):
@@ -125,7 +143,7 @@ def grid_layout(fig, renderer, pad_in: float = PAD_IN) -> bool:
             return False
         fig.subplots_adjust(**params)
         now = _ticks(fig)
-        if now == measured_at:  # same ticks, same labels: the measured extents hold at the new size
-            break
+        if now == measured_at and not _labels_outgrow_frames(fig, renderer):
+            break  # same ticks and labels, no size-dependent overhang: the measured extents hold at the new size
         measured_at = now
     return True
