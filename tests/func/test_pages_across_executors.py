@@ -1,4 +1,4 @@
-"""Report pages are the same whichever executor built them (serial, a 2-process pool): demo and prbs (reduced).
+"""Report pages are the same whichever executor built them (serial, a 2-process pool, Dask): demo and prbs (reduced).
 
 A page carries provenance that differs from any build to the next (each stage's wall time, start time
 and host, the page's build time); apart from those cells the page is compared byte for byte, and every
@@ -42,18 +42,26 @@ def test_pages_identical_across_executors(name, tmp_path):
         (root / "data" / "sig.csv").write_text("t,x\n0,1\n0.1,2\n0.2,3\n")
     camp = load_campaign(root, name, reduced=True)
     pages, objects = [], []
-    for kind, executor in (("serial", None), ("process", make_executor("process", 2))):
+    kinds = [("serial", lambda: None), ("process", lambda: make_executor("process", 2))]
+    try:
+        import distributed  # noqa: F401 - the dask extra is optional
+
+        kinds.append(("dask", lambda: make_executor("dask", 2)))
+    except ImportError:
+        pass
+    for kind, make in kinds:
+        executor = make()
         cache = Cache(tmp_path / kind)
         res = run_campaign(camp, cache, executor=executor)
         assert len(res.ran) == len(res.instances), kind
         pages.append(_page(cache, res))
         objects.append(_objects(tmp_path / kind))
-    assert objects[0] == objects[1]
+    assert all(o == objects[0] for o in objects[1:])
     svgs = [_SVG.findall(p) for p in pages]
-    assert svgs[0] and svgs[0] == svgs[1]
+    assert svgs[0] and all(s == svgs[0] for s in svgs[1:])
     masked = []
     for p in pages:
         p, n_cells = _STAGE_CELLS.subn("<td>(run)</td>", p)
         assert n_cells == len(res.instances) - 1  # every instance upstream of the page
         masked.append(_TIMESTAMP.sub("(time)", p))
-    assert masked[0] == masked[1]
+    assert all(m == masked[0] for m in masked[1:])
