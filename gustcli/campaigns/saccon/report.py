@@ -140,8 +140,11 @@ def _f3(x):
 
 
 def _pick(d, a, man, col):
-    hit = d[(d["alpha_deg"] == a) & (d["case"] == man)]
-    return float(hit[col].iloc[0]) if len(hit) else None
+    """``col`` of the first row of *d* at angle *a* and case *man*, or None (NumPy masks: no DataFrame per lookup)."""
+    import numpy as np
+
+    sel = np.flatnonzero((d["alpha_deg"].to_numpy() == a) & (d["case"].to_numpy() == man))
+    return float(d[col].to_numpy()[sel[0]]) if sel.size else None
 
 
 def mechanism_effects(sens):
