@@ -206,10 +206,7 @@ def _panels(x, panels, *, number, caption, paper_ref, xlabel, markers=(), alt=""
     if not alt:
         alt = (f"{len(panels)} stacked panels over {xlabel}: "
                + "; ".join(f"{yl}: {', '.join(map(str, ser))}" for yl, ser in panels) + ".")
-    try:
-        return from_matplotlib(fig, number=number, caption=caption, paper_ref=paper_ref, alt=alt)
-    finally:
-        fig.clear()
+    return from_matplotlib(fig, number=number, caption=caption, paper_ref=paper_ref, alt=alt)
 
 
 def _scales(v):
@@ -224,7 +221,7 @@ def _scales(v):
 def _sweep_figure(v, published):
     """Figure: the W_U-scale sweep (gamma and its floor, bandwidths, |S| > 1 band, ||W_T T||, peak blowing)."""
     from gustcli.report.figures import from_matplotlib
-    from gustcli.report.style import COLORS, new_figure, plain_text, style_context
+    from gustcli.report.style import COLORS, new_figure, plain_log_ticks, plain_text, style_context
 
     sc = np.array(_scales(v))
     g = lambda k: np.array([v.get((f"W_U ×{x:g}", k), np.nan) for x in sc])
@@ -247,6 +244,7 @@ def _sweep_figure(v, published):
                 if y is not None:
                     ax.axhline(y, color=COLORS[i % len(COLORS)], ls="--", lw=0.9, label=plain_text(lab))
             ax.set_xscale("log")
+            plain_log_ticks(ax, "x")
             ax.set_ylabel(plain_text(ylabel))
             ax.legend(loc="best", fontsize=7)
         np.atleast_1d(axes)[-1].set_xlabel("W_U scale (1 = eq. 33 as printed) [1]")
@@ -256,10 +254,7 @@ def _sweep_figure(v, published):
                "||W_T T||_inf and the largest desired blowing through the gust (dashed: published values). The "
                "headline design is the scale 1 (the printed weights).")
     alt = "Five stacked panels over the W_U scale (log axis): gamma, bandwidths, |S|>1 band edges, ||W_T T||, peak blowing."
-    try:
-        return from_matplotlib(fig, number=14, caption=caption, paper_ref="Fig. 10, sec. 5.1", alt=alt)
-    finally:
-        fig.clear()
+    return from_matplotlib(fig, number=14, caption=caption, paper_ref="Fig. 10, sec. 5.1", alt=alt)
 
 
 def _sweep_table(v, published):
