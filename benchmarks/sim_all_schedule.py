@@ -11,7 +11,10 @@ replays list scheduling on ``-j`` ideal workers (no start-up, no contention):
 It prints the serial sum, both makespans, the critical path (a lower bound) and sum/j (the other bound), so
 the scheduling gain is seen apart from the machine's load.
 
-    python benchmarks/sim_all_schedule.py --cache-dir C [--jobs 2] [--reduced]
+    python benchmarks/sim_all_schedule.py --cache-dir C [--jobs 2] [--reduced] [--campaign NAME ...]
+
+``--campaign NAME`` (repeatable) replays only those campaigns, e.g. a cache holding one crosswind build; the
+line ``ideal speed-up`` is the serial sum over the one-graph makespan (T1/T2 on ideal workers).
 """
 
 import argparse
@@ -24,8 +27,13 @@ from gustcli.pipeline.campaign import find_project_root, list_campaigns, load_ca
 from gustcli.pipeline.runner import _Job, _previous_cost, _priorities
 
 
-def _jobs(root, cache_dir, reduced):
+def _jobs(root, cache_dir, reduced, only=None):
     names = [n for n, _, _ in list_campaigns(root)]
+    if only:
+        unknown = sorted(set(only) - set(names))
+        if unknown:
+            raise SystemExit(f"unknown campaign(s) {', '.join(unknown)}; expected one of {', '.join(names)}")
+        names = [n for n in names if n in only]
     names = [n for n in names if n != "demo"] + (["demo"] if "demo" in names else [])  # as report --all
     jobs = [_Job(k, load_campaign(root, n, reduced=reduced), Cache(cache_dir), None) for k, n in enumerate(names)]
     cost = {}
@@ -68,9 +76,10 @@ def main(argv=None):
     ap.add_argument("--cache-dir", required=True, type=Path)
     ap.add_argument("--jobs", "-j", type=int, default=2)
     ap.add_argument("--reduced", action="store_true")
+    ap.add_argument("--campaign", action="append", metavar="NAME", help="replay only this campaign (repeatable)")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
-    jobs, cost = _jobs(find_project_root(), a.cache_dir, a.reduced)
+    jobs, cost = _jobs(find_project_root(), a.cache_dir, a.reduced, a.campaign)
     serial_prio = _priorities(jobs, parallel=False)
     per_campaign = sum(_replay([j], cost, a.jobs, serial_prio, None) for j in jobs)
     # the one-graph priority from the same recorded costs (a warm cache's records), and from unit costs (cold)
@@ -89,6 +98,8 @@ def main(argv=None):
         print(f"{k:<28} {v:10.1f}" if isinstance(v, float) else f"{k:<28} {v}")
     print(f"one graph (recorded costs) vs per campaign: {per_campaign / one_graph:.3f}x; "
           f"unit costs: {per_campaign / one_graph_cold:.3f}x")
+    print(f"ideal speed-up serial sum / one graph: {total / one_graph:.3f}x (bound by the critical path: "
+          f"{total / max(critical, total / a.jobs):.3f}x)")
 
 
 def _priorities_with(jobs, cost):
