@@ -205,7 +205,7 @@ def test_full_campaign_issue14_checks(tmp_path):
     for run in np.asarray(bd["runs"])[np.asarray(bd["outlier"], bool)]:
         assert str(run) in html
     # kept models above 0.2 in the multiplicative error are named in the report (measured: 5 of 181)
-    e = np.asarray(bd["fr_error_max"])
+    e = np.asarray(_load(cache, res.manifests["fidelity"], "fidelity")["fr_error_max"])
     for run in np.asarray(bd["runs"])[(e > 0.2) & ~np.asarray(bd["outlier"], bool)]:
         assert str(run) in html
 
@@ -256,3 +256,84 @@ def test_loops_figure_weights_are_the_tustin_discretised_paper_weights(reduced_r
         if key in ("inv_ws", "inv_wu"):  # weights whose corner is near Nyquist: ZOH visibly differs there
             zoh = 1.0 / _zoh_mag(num, den, f, dt)
             assert np.max(np.abs(zoh[hi] / want[hi] - 1.0)) > 1e-3, key
+
+
+def test_chain_split_runs_the_diagnostics_beside_the_headline_chain():
+    """Issue 16: the bound -> synthesize -> simulate -> report chain does not wait for the rig check (fidelity) or
+    the W_U sweep (one wu_sweep instance per scale, none waiting for another), which evaluate gathers in the
+    campaign file's order; the reduced configuration keeps one diagnostic scale."""
+    from gustcli.pipeline.graph import build_graph
+
+    for reduced, scales in ((False, [0.3, 0.1, 0.03, 0.01, 0.003, 0.001]), (True, [0.01])):
+        index = {i.id: i for i in build_graph(load_campaign(REPO_ROOT, "crosswind", reduced=reduced))}
+        sweep = [f"wu_sweep[scale={x!r}]" for x in scales]
+        assert [i for i in index if i.startswith("wu_sweep")] == sweep
+        assert set(index["fidelity"].upstream) == {"bound"}
+        assert set(index["synthesize"].upstream) == {"bound"}
+        assert set(index["simulate"].upstream) == {"synthesize", "lateral"}
+        for i in sweep:
+            assert set(index[i].upstream) == {"bound", "synthesize", "simulate"}
+        assert index["evaluate"].inputs["wu_sweep"] == ("all", sweep, "sweep")
+        assert "fidelity" in index["evaluate"].upstream and "fidelity" in index["report"].upstream
+
+
+def test_wu_sweep_design_is_the_headline_synthesis_with_w_u_scaled(reduced_run):
+    """A wu_sweep instance re-solves eq. 35 with synthesize's own settings (carried by the controller artefact)
+    and W_U x scale: its gamma and bandwidths are those of the same design made here from the campaign's
+    synthesize parameters; evaluate reports it (and the x1 row from the headline controller) unchanged."""
+    import control
+
+    from gustcli.campaigns.crosswind import stages
+    from gustcli.campaigns.crosswind.rig import RigParams
+
+    camp, cache, res = reduced_run
+    sw = _load(cache, res.manifests["wu_sweep[scale=0.01]"], "sweep")
+    ms, bd = (_load(cache, res.manifests["bound"], k) for k in ("models", "bound"))
+    kc = _load(cache, res.manifests["synthesize"], "controller")
+    par = next(i for i in res.instances if i.id == "synthesize").params
+    assert kc.meta["settings"] == {k: par[k] for k in stages._DESIGN_SETTINGS}
+    p = RigParams()
+    ws, wu, wt = stages._weights(par, bd)
+    f = np.geomspace(0.01, 0.499 / p.dt, int(par["n_freq"]))
+    _, _, fs = stages._design(stages._nominal_plant(ms, np.asarray(bd["Cy"]), p), ws, control.tf([0.01], [1.0]) * wu,
+                              wt, f, par)
+    for k in ("gamma", "bw1", "bw2", "wt_t"):
+        assert float(sw[k]) == fs[k], k
+    assert fs["gamma"] != float(kc["gamma"])  # a different design from the headline one
+    metrics = _load(cache, res.manifests["evaluate"], "metrics").frame
+    val = {(c, k): v for c, k, v in zip(metrics["case"], metrics["metric"], metrics["value"])}
+    assert val[("W_U ×0.01", "gamma")] == float(sw["gamma"])
+    assert val[("W_U ×0.01", "peak_blowing_u")] == float(sw["u_peak"])
+    assert val[("W_U ×1", "gamma")] == float(kc["gamma"])
+    assert [c for c in dict.fromkeys(metrics["case"]) if c.startswith("W_U")] == ["W_U ×1", "W_U ×0.01"]
+
+
+def test_wu_sweep_refuses_the_headline_scale(reduced_run):
+    """Scale 1 is the synthesize stage's design; a wu_sweep row with it would duplicate the x1 rows: exit 2."""
+    from gustcli.campaigns.crosswind import stages
+    from gustcli.errors import InputError
+    from gustcli.stages.base import StageContext
+
+    with pytest.raises(InputError, match="headline design"):
+        stages.wu_sweep({"scale": 1.0}, {}, StageContext())
+
+
+def test_split_chain_recomputed_on_a_process_pool_gives_the_serial_bytes(reduced_run, tmp_path):
+    """The stages after identify, recomputed with -j 2 from the serial run's acquire/identify artefacts, give
+    outputs byte-identical to the serial run's (every output hash but the report page, which carries wall times)."""
+    import shutil
+
+    from gustcli.pipeline.executors import make_executor
+
+    camp, cache, res = reduced_run
+    chain = [i.id for i in res.instances if i.stage not in ("acquire", "identify", "lateral")]
+    shutil.copytree(cache.root, tmp_path / "cache")
+    c2 = Cache(tmp_path / "cache")
+    for iid in chain:
+        c2.manifest_path(res.manifests[iid]["key"]).unlink()
+    res2 = run_campaign(camp, c2, executor=make_executor("process", jobs=2))
+    assert set(chain) <= set(res2.ran)
+    for iid in chain:
+        out1, out2 = res.manifests[iid]["outputs"], res2.manifests[iid]["outputs"]
+        assert {k: o["sha256"] for k, o in out2.items() if k != "html"} == \
+               {k: o["sha256"] for k, o in out1.items() if k != "html"}, iid

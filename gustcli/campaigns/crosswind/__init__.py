@@ -57,23 +57,29 @@ STAGES = {
     "crosswind.bound": StageSpec(
         "gustcli.campaigns.crosswind.stages", "bound", ('bound', 'models'),
         doc='Multiplicative output uncertainty of the overall plant set, outliers excluded, and its bound w_o '
-            '(eqs. 24-27), beside the rig\'s exact family.',
+            '(eqs. 24-27).',
         params=(
             Param("f_max_hz", "float", OPTIONAL, unit='Hz', range=(0.0, None),
                   doc="highest frequency of the l_o grid and of the w_o fit (default Nyquist, the synthesis band)"),
             Param("f_min_hz", "float", 0.01, unit='Hz', range=(1e-6, None), doc="lowest frequency of the grid"),
             Param("f_check_hz", "float", 100.0, unit="Hz", range=(0.0, None),
-                  doc="upper end of the band where outliers are scored and the set is checked against the rig"),
+                  doc="upper end of the band where outliers are scored (and where the fidelity stage checks the set "
+                      "against the rig)"),
             Param("n_freq", "int", 300, range=(10, 100000), doc="log-spaced grid points (the cover check uses 4x)"),
             Param("order", "int", 1, range=(1, 4), doc="order of the fitted w_o (eq. 26: first order)"),
             Param("outlier_z", "float", 3.5, range=(0.0, None),
                   doc="modified z-score (median/MAD of the log eq. 25 terms) above which a model is an outlier"),
         ),
     ),
+    "crosswind.fidelity": StageSpec(
+        "gustcli.campaigns.crosswind.stages", "fidelity", ('fidelity',),
+        doc='The identified set against the rig\'s exact linearisations at the same operating points (surrogate '
+            'check): their l_o, outlier test and each model\'s error, on the bound\'s grid and band.',
+    ),
     "crosswind.synthesize": StageSpec(
         "gustcli.campaigns.crosswind.stages", "synthesize", ('controller', 'loops'),
         doc='Discrete mixed-sensitivity H-infinity (SB10DD), proved in discrete time; robust stability (eqs. 29-35); '
-            'W_U-scale sweep and low-frequency gamma floor.',
+            'low-frequency gamma floor.',
         params=(
             Param("A_S", "float", 0.0001, range=(0.0, 1.0), doc="low-frequency bound of |S| in w_S (eq. 32)"),
             Param("M_S", "float", 2.0, range=(1.0, None), doc="high-frequency bound of |S| in w_S (eq. 32)"),
@@ -84,8 +90,6 @@ STAGES = {
             Param("rtol", "float", 0.001, range=(1e-8, 0.5), doc="relative tolerance of the gamma bisection"),
             Param("w_T", "str", 'bound', choices=("bound", "paper"),
                   doc="W_T of eq. 34: the fitted w_o of the bound stage or the published eq. 26"),
-            Param("wu_scales", "list[float]", [1.0], range=(1e-6, 1e3),
-                  doc="scales of W_U for the bandwidth-gap diagnostic (1 = the printed eq. 33; not a redesign)"),
         ),
     ),
     "crosswind.simulate": StageSpec(
@@ -107,6 +111,15 @@ STAGES = {
             Param("seed", "int", REQUIRED, range=(0, None), doc="sensor-noise seed of the gust run"),
             Param("t_end_s", "float", 2.0, unit='s', range=(0.0, None), doc="end of the gust run (gust front at 0)"),
             Param("t_start_s", "float", -0.3, unit='s', range=(None, 0.0), doc="start of the gust run (steady before)"),
+        ),
+    ),
+    "crosswind.wu_sweep": StageSpec(
+        "gustcli.campaigns.crosswind.stages", "wu_sweep", ('sweep',),
+        doc='One design of the W_U-scale sweep (bandwidth-gap diagnostic, not a redesign): eq. 35 with W_U scaled and '
+            'the synthesis settings of the headline controller, and the headline gust with it.',
+        params=(
+            Param("scale", "float", REQUIRED, range=(1e-6, 1e3),
+                  doc="factor on W_U of eq. 33 (1, the printed weights, is the synthesize stage's headline design)"),
         ),
     ),
     "crosswind.evaluate": StageSpec(

@@ -30,7 +30,8 @@ def build_report(published, metrics, *, bound, loops, timeseries, setpoints, map
     metrics : pandas.DataFrame
         Long metrics of the evaluate stage (its ``published`` column is filled from ``published["headline"]``).
     bound, loops : Arrays-like (indexable by name)
-        Arrays of the bound stage (``freq_hz``, ``sigma_max``, ``sigma_min``, ``l_o``, ``w_abs``, ``nominal``) and
+        Arrays of the bound stage (``freq_hz``, ``sigma_max``, ``sigma_min``, ``l_o``, ``w_abs``, ``nominal``) merged
+        with those of the fidelity stage (``l_o_exact``, ``fr_error_max``), and
         of the synthesize stage's loop shapes (``freq_hz``, ``S``, ``KS``, ``T``, ``S11``, ``S22``, inverse weights).
     timeseries, setpoints, maps : pandas.DataFrame
         Gust run, set-point table and steady maps of the simulate stage.

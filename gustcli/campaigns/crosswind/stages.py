@@ -4,13 +4,16 @@ acquire (PRBS runs on the surrogate rig, fan-out over Re_L) → identify (4-stat
 3x3 models per run, :func:`gustcli.ident.api.identify_run`) → lateral (driver-
 vehicle model, eq. 14 weights) → bound (l_o eq. 25, w_o eqs. 26-27) →
 synthesize (discrete mixed-sensitivity H∞, eq. 35, robust stability) → simulate
-(set-points Fig. 11, gust Fig. 12) → evaluate (eqs. 15-17, peaks) → report.
+(set-points Fig. 11, gust Fig. 12) → evaluate (eqs. 15-17, peaks) → report;
+beside the chain: fidelity (the set against the rig's exact family, after bound)
+and wu_sweep (one W_U-scaled diagnostic design and its gust per instance).
 Adapters only: inputs → numerical core → artefacts.
 """
 
 import numpy as np
 
-__all__ = ["acquire", "identify", "lateral", "bound", "synthesize", "simulate", "evaluate", "report"]
+__all__ = ["acquire", "identify", "lateral", "bound", "fidelity", "synthesize", "simulate", "wu_sweep", "evaluate",
+           "report"]
 
 _NOM = (4e5, 0.0, 0.02)
 
@@ -158,19 +161,32 @@ def prewarp_hz(f_discrete_hz, dt):
     return np.tan(np.pi * np.asarray(f_discrete_hz, float) * dt) / (np.pi * dt)
 
 
+def _plant_set(ms, dt, Cy, freq, p):
+    """Frequency responses (N, F, 2, 3) of the overall plants of the model set ``ms`` (eq. 24, actuators in series)."""
+    from gustcli.campaigns.crosswind.rig import actuator_freqresp
+    from gustcli.ident.freqresp import freqresp_modelset
+
+    Gf = freqresp_modelset(ms["A"], ms["B"], ms["C"], ms["D"], dt, freq, ms["delay"])  # (N,F,3,3)
+    return np.einsum("ij,nfjk,fkl->nfil", Cy, Gf, actuator_freqresp(freq, p))
+
+
+def _is_nominal(n, nom):
+    isnom = np.zeros(n, bool)
+    isnom[nom] = True
+    return isnom
+
+
 def bound(params, inputs, ctx):
     """l_o(ω) of the overall plant set (eq. 25) with outliers excluded, and its first-order bound w_o (eqs. 26-27).
 
     Outliers: robust (median/MAD) z-score of each model's eq. 25 term over the set, per frequency up to
-    ``f_check_hz``.  Fidelity check on the surrogate: the same l_o of the rig's exact linearisations at the
-    same operating points, and each model's multiplicative error against its own exact linearisation.
-    The weight is fitted on the pre-warped grid to Nyquist, i.e. for the Tustin weight the synthesis uses.
+    ``f_check_hz``.  The weight is fitted on the pre-warped grid to Nyquist, i.e. for the Tustin weight the
+    synthesis uses.  The check of the set against the rig's exact family is the :func:`fidelity` stage (it
+    needs nothing the synthesis uses, so it runs beside it).
     """
     import warnings
 
     from gustcli.artefacts import Arrays
-    from gustcli.ident.freqresp import freqresp_modelset
-    from gustcli.campaigns.crosswind.rig import actuator_freqresp
     from gustcli.uncertainty.multiplicative import model_contributions, output_uncertainty, robust_outliers
     from gustcli.uncertainty.weights import WeightFitWarning, fit_uncertainty_weight
 
@@ -192,25 +208,12 @@ def bound(params, inputs, ctx):
     f = np.geomspace(float(params.get("f_min_hz", 0.01)), f_hi, n)
     f_chk = float(params.get("f_check_hz", 100.0))
 
-    def plant_set(freq):
-        Gf = freqresp_modelset(cat["A"], cat["B"], cat["C"], cat["D"], dt, freq, cat["delay"])  # (N,F,3,3)
-        return np.einsum("ij,nfjk,fkl->nfil", Cy, Gf, actuator_freqresp(freq, p))  # eq. 24, actuators in series
-
+    plant_set = lambda freq: _plant_set(cat, dt, Cy, freq, p)
     Gp = plant_set(f)
     low = f <= f_chk
     contrib = model_contributions(Gp[:, low], nom)
-    isnom = np.zeros(len(op), bool)
-    isnom[nom] = True
-    outlier, z = robust_outliers(contrib, float(params.get("outlier_z", 3.5)), exclude=isnom)
+    outlier, z = robust_outliers(contrib, float(params.get("outlier_z", 3.5)), exclude=_is_nominal(len(op), nom))
     res = output_uncertainty(Gp, nom, outlier, freq_hz=f)
-    # the exact family (surrogate only): same operating points, same nominal point, same grid
-    Gx = _exact_family(op, Cy, f, p)
-    l_ex = output_uncertainty(Gx, nom, freq_hz=f).l_o
-    out_ex, _ = robust_outliers(model_contributions(Gx[:, low], nom), float(params.get("outlier_z", 3.5)),
-                                exclude=isnom)
-    E = np.einsum("nfij,nfjk->nfik", Gp - Gx, np.linalg.pinv(Gx))
-    fr_err = np.linalg.svd(E, compute_uv=False)[..., 0]  # (N, F) multiplicative error vs own linearisation
-    fr_rel = np.linalg.norm(Gp - Gx, 2, axis=(2, 3)) / np.linalg.norm(Gx, 2, axis=(2, 3))  # ||ΔG|| / ||G_exact||
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", WeightFitWarning)
         num, den, info = fit_uncertainty_weight(prewarp_hz(f, dt), res.l_o, order=int(params.get("order", 1)),
@@ -230,11 +233,9 @@ def bound(params, inputs, ctx):
                     op_names=np.array(["Re", "beta", "cmu", "repeat"]), op_values=op)
     return {
         "bound": Arrays({"freq_hz": f, "sigma_max": sv[:, :, 0], "sigma_min": sv[:, :, -1], "l_o": res.l_o,
-                         "l_o_exact": l_ex, "w_num": np.asarray(num, float), "w_den": np.asarray(den, float),
+                         "w_num": np.asarray(num, float), "w_den": np.asarray(den, float),
                          "w_abs": w_abs, "worst": res.worst, "nominal": np.array(nom, dtype=np.int64), "Cy": Cy,
-                         "outlier": outlier, "outlier_z": z, "outliers_in_exact_family": out_ex,
-                         "fr_error_max": fr_err[:, low].max(axis=1), "fr_error_nyquist": fr_err[:, -1],
-                         "fr_rel_error_max": fr_rel[:, low].max(axis=1),
+                         "outlier": outlier, "outlier_z": z, "outlier_z_limit": np.array(float(params.get("outlier_z", 3.5))),
                          "runs": cat["runs"], "op": op, "f_check_hz": np.array(f_chk),
                          "w_at_limit": np.array(float(bool(at_limit))),
                          "w_min_ratio_fine": np.array(float(np.min(w_fine / np.maximum(l_fine, 1e-300)))),
@@ -243,6 +244,37 @@ def bound(params, inputs, ctx):
                                             "warnings": [str(w.message) for w in caught]}),
         "models": Arrays(modelset, kind="modelset"),
     }
+
+
+def fidelity(params, inputs, ctx):
+    """The identified set against the rig's exact family (surrogate only): l_o of the exact linearisations at
+    the same operating points, the same outlier test applied to them, and each model's error against its own
+    exact linearisation, on the bound's grid up to its ``f_check_hz``.
+
+    Reads the grid, the nominal model, C_y and the outlier threshold from the bound stage's artefacts, so the
+    check is always made on the bound it describes; nothing downstream of the synthesis needs it.
+    """
+    from gustcli.artefacts import Arrays
+    from gustcli.uncertainty.multiplicative import model_contributions, output_uncertainty, robust_outliers
+
+    p = _rig(params)
+    bd, ms = inputs["bound"], inputs["models"]
+    f, Cy, nom, op = (np.asarray(bd[k]) for k in ("freq_hz", "Cy", "nominal", "op"))
+    nom = int(nom)
+    f_chk = float(bd["f_check_hz"])
+    low = f <= f_chk
+    Gp = _plant_set(ms, float(ms["dt"]), Cy, f, p)
+    Gx = _exact_family(op, Cy, f, p)  # same operating points, same nominal point, same grid
+    l_ex = output_uncertainty(Gx, nom, freq_hz=f).l_o
+    out_ex, _ = robust_outliers(model_contributions(Gx[:, low], nom), float(bd["outlier_z_limit"]),
+                                exclude=_is_nominal(len(op), nom))
+    E = np.einsum("nfij,nfjk->nfik", Gp - Gx, np.linalg.pinv(Gx))
+    fr_err = np.linalg.svd(E, compute_uv=False)[..., 0]  # (N, F) multiplicative error vs own linearisation
+    fr_rel = np.linalg.norm(Gp - Gx, 2, axis=(2, 3)) / np.linalg.norm(Gx, 2, axis=(2, 3))  # ||ΔG|| / ||G_exact||
+    return {"fidelity": Arrays({
+        "freq_hz": f, "l_o_exact": l_ex, "outliers_in_exact_family": out_ex, "f_check_hz": np.array(f_chk),
+        "fr_error_max": fr_err[:, low].max(axis=1), "fr_error_nyquist": fr_err[:, -1],
+        "fr_rel_error_max": fr_rel[:, low].max(axis=1)}, kind="arrays")}
 
 
 def _design(G, ws, wu, wt, f, params):
@@ -263,10 +295,38 @@ def _design(G, ws, wu, wt, f, params):
                              "wt_t": wt_t}
 
 
+def _weights(settings, bd):
+    """w_S, w_u, W_T of eqs. 32-34 from the synthesis settings (W_T: the bound's fitted w_o or eq. 26)."""
+    import control
+
+    from gustcli.synth import hinf
+
+    ws = hinf.weight_ws(float(settings.get("M_S", 2.0)), float(settings.get("f_S_hz", 7.0)),
+                        float(settings.get("A_S", 1e-4)))
+    wu = hinf.weight_wu(float(settings.get("f_u_hz", 50.0)))
+    if settings.get("w_T", "bound") == "paper":
+        wt = hinf.weight_wo()
+    else:
+        wt = control.tf(np.asarray(bd["w_num"]), np.asarray(bd["w_den"]))
+    return ws, wu, wt
+
+
+def _nominal_plant(ms, Cy, p):
+    from gustcli.campaigns.crosswind.rig import overall_plant
+
+    nom = int(ms["nominal"])
+    return overall_plant(ms["A"][nom], ms["B"][nom], ms["C"][nom], ms["D"][nom], Cy, p, ms["delay"][nom])
+
+
+#: Parameters of the synthesis that a W_U-scaled diagnostic design (:func:`wu_sweep`) repeats as they are.
+_DESIGN_SETTINGS = ("M_S", "f_S_hz", "A_S", "f_u_hz", "w_T", "gamma_max", "rtol", "n_freq")
+
+
 def synthesize(params, inputs, ctx):
     """Discrete mixed-sensitivity H∞ (eqs. 32-35) with the printed weights, proved in discrete time; robust
-    stability over the kept models; a sweep of the W_U scale (diagnostic of the bandwidth gap, not the
-    paper's design) and the low-frequency γ floor."""
+    stability over the kept models and the low-frequency γ floor.  The designs with W_U scaled (diagnostic
+    of the bandwidth gap) are the :func:`wu_sweep` stage, which reads this design's settings from the
+    controller artefact's metadata."""
     import control
 
     from gustcli.artefacts import Arrays
@@ -277,13 +337,8 @@ def synthesize(params, inputs, ctx):
     ms, bd = inputs["models"], inputs["bound"]
     Cy = np.asarray(bd["Cy"])
     nom = int(ms["nominal"])
-    G = overall_plant(ms["A"][nom], ms["B"][nom], ms["C"][nom], ms["D"][nom], Cy, p, ms["delay"][nom])
-    ws = hinf.weight_ws(float(params.get("M_S", 2.0)), float(params.get("f_S_hz", 7.0)), float(params.get("A_S", 1e-4)))
-    wu = hinf.weight_wu(float(params.get("f_u_hz", 50.0)))
-    if params.get("w_T", "bound") == "paper":
-        wt = hinf.weight_wo()
-    else:
-        wt = control.tf(np.asarray(bd["w_num"]), np.asarray(bd["w_den"]))
+    G = _nominal_plant(ms, Cy, p)
+    ws, wu, wt = _weights(params, bd)
     f = np.geomspace(0.01, 0.499 / p.dt, int(params.get("n_freq", 600)))
     res, (S, T, KS), fm = _design(G, ws, wu, wt, f, params)
     K = res.K
@@ -292,30 +347,11 @@ def synthesize(params, inputs, ctx):
     for i in range(N):  # every model, outliers included (the guarantee covers the kept ones only)
         Gi = overall_plant(ms["A"][i], ms["B"][i], ms["C"][i], ms["D"][i], Cy, p, ms["delay"][i])
         rho[i] = hinf.closed_loop_spectral_radius(hinf.loop_functions(Gi, K)[0])
+        ctx.progress((i + 1) / (N + 1))
     Gdc = np.asarray(control.dcgain(G), dtype=float)
     sv0 = np.linalg.svd(Gdc, compute_uv=False)
     wt0 = abs(complex(control.evalfr(wt, 0.0)))
     wu0 = abs(complex(control.evalfr(wu, 0.0)))
-    scales = [float(x) for x in params.get("wu_scales", [1.0])]
-    sweep = {k: [] for k in ("scale", "gamma", "gamma_floor", "bw1", "bw2", "s_lo", "s_hi", "wt_t")}
-    sweep_K = {k: [] for k in ("A", "B", "C", "D")}
-    for k, sc in enumerate(scales):
-        # diagnostic only (not the paper's weights): W_U scaled by sc, everything else as printed
-        if sc == 1.0:
-            rs, fs = res, fm
-        else:
-            rs, _, fs = _design(G, ws, control.tf([sc], [1.0]) * wu, wt, f, params)
-        sweep["scale"].append(sc)
-        sweep["gamma_floor"].append(hinf.gamma_floor_dc(wt0, sc * wu0, sv0[-1]))
-        for key in ("gamma", "bw1", "bw2", "s_lo", "s_hi", "wt_t"):
-            sweep[key].append(fs[key])
-        for key in sweep_K:
-            sweep_K[key].append(np.asarray(getattr(rs.K, key), float))
-        ctx.progress((k + 1) / (len(scales) + 1))
-    shapes = {M.shape for M in sweep_K["A"]}
-    if len(shapes) != 1:  # SB10DD controllers have the generalised plant's order, the same for every scale
-        from gustcli.errors import NumericalError
-        raise NumericalError(f"sweep controllers differ in order: {sorted(shapes)}")
     sv = lambda sys: hinf.sigma_discrete(sys, f)
     mag = lambda w: np.abs(np.asarray(control.frequency_response(control.c2d(control.ss(w), p.dt, "tustin"),
                                                                  2 * np.pi * f).magnitude).ravel())
@@ -323,6 +359,7 @@ def synthesize(params, inputs, ctx):
     Sf = _freqresp(S, f)
     # eq. 17 optimum: Σ_j ∂c_D/∂u*_j of the nominal identified model (drag row of the flow DC gain)
     flow_dc = np.asarray(ms["C"][nom]) @ np.linalg.solve(np.eye(ms["A"][nom].shape[0]) - ms["A"][nom], ms["B"][nom])
+    settings = {k: params[k] for k in _DESIGN_SETTINGS if k in params}
     return {
         "controller": Arrays({
             "A": np.asarray(K.A, float), "B": np.asarray(K.B, float), "C": np.asarray(K.C, float),
@@ -334,9 +371,7 @@ def synthesize(params, inputs, ctx):
             "u_op": np.asarray(ms["u_mean"][nom], float), "plant_dc_sv": sv0,
             "w_T0": np.array(wt0), "w_u0": np.array(wu0), "gamma_floor": np.array(hinf.gamma_floor_dc(wt0, wu0, sv0[-1])),
             "dcD_du_sum": np.array(float(flow_dc[0].sum())),
-            **{f"sweep_{k}": np.asarray(v, float) for k, v in sweep.items()},
-            **{f"sweep_K{k}": np.stack(v) for k, v in sweep_K.items()},
-        }, kind="statespace"),
+        }, kind="statespace", meta={"settings": settings}),
         "loops": Arrays({
             "freq_hz": f, "S": sv(S), "T": sv(T), "KS": sv(KS), "S11": np.abs(Sf[:, 0, 0]),
             "S22": np.abs(Sf[:, 1, 1]), "inv_ws": 1 / mag(ws), "inv_wu": 1 / mag(wu), "inv_wt": 1 / mag(wt),
@@ -345,8 +380,59 @@ def synthesize(params, inputs, ctx):
     }
 
 
+def _gust_figures(run, t, u_op):
+    """The W_U-sweep figures of one gust run: peak blowing, its largest change, saturated share, mean c_D."""
+    g = t >= 0.0
+    return {"u_peak": float(np.max(run["u"][g])), "du_peak": float(np.max(np.abs(run["u"][g] - u_op[None]))),
+            "saturated_pct": 100 * float(np.mean(run["saturated"][g].any(axis=1))),
+            "cD_mean": float(np.mean(run["c"][g, 0]))}
+
+
+def wu_sweep(params, inputs, ctx):
+    """One diagnostic design of the W_U-scale sweep (not the paper's weights): eq. 35 re-solved with W_U of
+    eq. 33 scaled by ``scale`` and every other setting of the headline synthesis, then the headline gust
+    (same protocol, set-points and anti-windup, read from the simulate stage's artefacts) with it."""
+    import control
+
+    from gustcli.artefacts import Arrays
+    from gustcli.campaigns.crosswind import rig
+    from gustcli.errors import InputError
+    from gustcli.synth import hinf
+
+    p = _rig(params)
+    sc = float(params["scale"])
+    if sc == 1.0:
+        raise InputError("wu_sweep scale 1 is the headline design of the synthesize stage; expected another scale")
+    ms, bd, kc, ts, sp = (inputs[k] for k in ("models", "bound", "controller", "timeseries", "setpoints"))
+    settings = kc.meta["settings"]
+    Cy = np.asarray(kc["Cy"])
+    G = _nominal_plant(ms, Cy, p)
+    ws, wu, wt = _weights(settings, bd)
+    f = np.geomspace(0.01, 0.499 / p.dt, int(settings.get("n_freq", 600)))
+    rs, _, fs = _design(G, ws, control.tf([sc], [1.0]) * wu, wt, f, settings)
+    # C-ordered copies, as the controller artefacts store them (a Fortran-ordered A takes another BLAS path in the
+    # loop and changes the last digits of the gust)
+    K = control.ss(*(np.ascontiguousarray(getattr(rs.K, k), float) for k in "ABCD"), float(kc["dt"]))
+    ctx.progress(0.6)
+    gm, spf = ts.meta, sp.frame
+    t = ts.frame["t"].to_numpy()
+    u_op = np.asarray(kc["u_op"], float)
+    run = rig.gust_experiment(K, Cy, (spf["beta"].to_numpy(), spf["r1_v2"].to_numpy()), float(gm["k_ref"]), t=t,
+                              Re=float(gm["Re"]), beta_peak=float(gm["beta_peak"]), u_op=u_op,
+                              f_F=float(gm["f_F_hz"]), seed=int(gm["seed"]), p=p, anti_windup=gm["anti_windup"],
+                              aw_rho=float(gm["aw_rho"]))
+    ctx.progress(1.0)
+    return {"sweep": Arrays({
+        "scale": np.array(sc), "gamma_floor": np.array(hinf.gamma_floor_dc(float(kc["w_T0"]), sc * float(kc["w_u0"]),
+                                                                           np.asarray(kc["plant_dc_sv"])[-1])),
+        **{k: np.array(fs[k]) for k in ("gamma", "bw1", "bw2", "s_lo", "s_hi", "wt_t")},
+        **{k: np.array(v) for k, v in _gust_figures(run, t, u_op).items()},
+        **{k: np.asarray(getattr(K, k), float) for k in "ABCD"}}, kind="arrays", meta={"anti_windup": gm["anti_windup"]})}
+
+
 def simulate(params, inputs, ctx):
-    """Set-points (Fig. 11 versions 1 and 2) and natural vs controlled gust (Fig. 12)."""
+    """Set-points (Fig. 11 versions 1 and 2) and natural vs controlled gust (Fig. 12), with and without
+    anti-windup; the headline controller's row of the W_U sweep (the other rows: :func:`wu_sweep`)."""
     import control
     import pandas as pd
 
@@ -405,17 +491,9 @@ def simulate(params, inputs, ctx):
     df["saturated_alt"] = other["saturated"].any(axis=1)
     for kk in ("y_l", "a_l", "r", "delta"):
         df[kk], df[f"{kk}_nat"], df[f"{kk}_alt"] = lc[kk], ln[kk], lo[kk]
-    # W_U-scale sweep of the synthesize stage: the same gust with each sweep controller (same anti-windup)
-    rows = []
-    for i, sc in enumerate(np.asarray(kc["sweep_scale"], float)):
-        Ki = control.ss(kc["sweep_KA"][i], kc["sweep_KB"][i], kc["sweep_KC"][i], kc["sweep_KD"][i], float(kc["dt"]))
-        ri = run if sc == 1.0 else gust(Ki, aw)
-        g = t >= 0.0
-        rows.append({"scale": sc, "u_peak": float(np.max(ri["u"][g])),
-                     "du_peak": float(np.max(np.abs(ri["u"][g] - u_op[None]))),
-                     "saturated_pct": 100 * float(np.mean(ri["saturated"][g].any(axis=1))),
-                     "cD_mean": float(np.mean(ri["c"][g, 0]))})
-        ctx.progress(0.2 + 0.7 * (i + 1) / max(len(kc["sweep_scale"]), 1))
+    # the headline design's row of the W_U-scale sweep (the other scales: the wu_sweep stage, same gust)
+    rows = [{"scale": 1.0, **_gust_figures(run, t, u_op)}]
+    ctx.progress(0.9)
     # steady symmetric-blowing maps at several Re (Fig. 6 counterpart), eq. 17 with the slot geometry
     cm = np.linspace(0.0, 0.04, 41)
     uu = rig.symmetric_velocity(cm, p)[:, None] * np.ones(3)
@@ -430,9 +508,23 @@ def simulate(params, inputs, ctx):
             "sweep": Table(pd.DataFrame(rows), kind="table", meta={"anti_windup": aw}),
             "timeseries": Table(df, kind="timeseries", units={"t": "s", "beta": "deg", "y_l": "m", "a_l": "m/s^2",
                                                              "r": "rad/s", "delta": "rad"},
+                                # the gust protocol, which the wu_sweep stage repeats with its controllers
                                 meta={"k_ref": k, "Re": Re, "beta_peak": bpk, "anti_windup": aw,
-                                      "alt_anti_windup": "none" if aw == "observer" else "observer"}),
+                                      "alt_anti_windup": "none" if aw == "observer" else "observer",
+                                      "f_F_hz": float(params.get("f_F_hz", 1.2)), "seed": int(params["seed"]),
+                                      "aw_rho": aw_rho}),
             "setpoints": Table(sp, kind="table", meta={"k_ref": k})}
+
+
+def _sweep_designs(kc, headline_row, sweep):
+    """Rows of the W_U-scale sweep: the headline design (scale 1: synthesize's controller and simulate's gust row)
+    first, then the ``wu_sweep`` instances in declaration order."""
+    r = headline_row[headline_row["scale"] == 1.0].iloc[0]
+    rows = [{"scale": 1.0, "gamma": kc["gamma"], "gamma_floor": kc["gamma_floor"], "bw1": kc["bandwidth_y1_hz"],
+             "bw2": kc["bandwidth_y2_hz"], "s_lo": kc["waterbed_lo_hz"], "s_hi": kc["waterbed_hi_hz"],
+             "wt_t": kc["rs_max_wt_t"], "u_peak": r["u_peak"], "du_peak": r["du_peak"],
+             "saturated_pct": r["saturated_pct"]}]
+    return rows + [{k: float(g.artefact[k]) for k in rows[0]} for g in sweep]
 
 
 def evaluate(params, inputs, ctx):
@@ -445,7 +537,8 @@ def evaluate(params, inputs, ctx):
     from gustcli.uncertainty.weights import first_order_parameters
 
     p = _rig(params)
-    ts, kc, bd, lat, sp = (inputs[k] for k in ("timeseries", "controller", "bound", "lateral", "setpoints"))
+    ts, kc, bd, lat, sp, fd = (inputs[k] for k in ("timeseries", "controller", "bound", "lateral", "setpoints",
+                                                   "fidelity"))
     df = ts.frame
     a = rig.slot_area_ratios(p)
     g = df["t"].to_numpy() >= float(params.get("window_start_s", 0.0))
@@ -473,20 +566,15 @@ def evaluate(params, inputs, ctx):
     J = rig._jacobian(p.Re_nom, 0.0, u02, p)
     add("nominal", "dcD_du_sum_rig", J[0].sum(), "1/u*")
     add("nominal", "dcD_du_sum_eq17", -3 * p.cmu_opt, "1/u*")
-    for i, sc in enumerate(np.asarray(kc["sweep_scale"], float)):
-        case = f"W_U ×{sc:g}"
-        add(case, "gamma", kc["sweep_gamma"][i], "1")
-        add(case, "gamma_floor_dc", kc["sweep_gamma_floor"][i], "1")
-        add(case, "bandwidth_y1_hz", kc["sweep_bw1"][i], "Hz")
-        add(case, "bandwidth_y2_hz", kc["sweep_bw2"][i], "Hz")
-        add(case, "waterbed_lo_hz", kc["sweep_s_lo"][i], "Hz")
-        add(case, "waterbed_hi_hz", kc["sweep_s_hi"][i], "Hz")
-        add(case, "robust_stability_max_wt_t", kc["sweep_wt_t"][i], "1")
-        sw = inputs["sweep"].frame
-        r_ = sw[sw["scale"] == sc].iloc[0]
-        add(case, "peak_blowing_u", r_["u_peak"], "1 (u*)")
-        add(case, "peak_blowing_change_u", r_["du_peak"], "1 (u*)")
-        add(case, "saturated_fraction_pct", r_["saturated_pct"], "%")
+    for d in _sweep_designs(kc, inputs["sweep"].frame, inputs.get("wu_sweep", [])):
+        case = f"W_U ×{d['scale']:g}"
+        for key, metric, unit in (("gamma", "gamma", "1"), ("gamma_floor", "gamma_floor_dc", "1"),
+                                  ("bw1", "bandwidth_y1_hz", "Hz"), ("bw2", "bandwidth_y2_hz", "Hz"),
+                                  ("s_lo", "waterbed_lo_hz", "Hz"), ("s_hi", "waterbed_hi_hz", "Hz"),
+                                  ("wt_t", "robust_stability_max_wt_t", "1"), ("u_peak", "peak_blowing_u", "1 (u*)"),
+                                  ("du_peak", "peak_blowing_change_u", "1 (u*)"),
+                                  ("saturated_pct", "saturated_fraction_pct", "%")):
+            add(case, metric, d[key], unit)
     rho = np.asarray(kc["rho_models"])
     out = np.asarray(bd["outlier"], bool)
     add("model set", "robust_stability_ok", float(kc["rs_max_wt_t"] < 1.0 and np.all(rho[~out] < 1.0)), "1")
@@ -500,19 +588,19 @@ def evaluate(params, inputs, ctx):
     add("model set", "l_o_dc", bd["l_o"][0], "1")
     fb = np.asarray(bd["freq_hz"])
     lowb = fb <= float(bd["f_check_hz"])
-    ratio = np.asarray(bd["l_o"])[lowb] / np.asarray(bd["l_o_exact"])[lowb]
+    ratio = np.asarray(bd["l_o"])[lowb] / np.asarray(fd["l_o_exact"])[lowb]
     lab = f"f ≤ {float(bd['f_check_hz']):g} Hz"
     add(lab, "l_o_identified_over_exact_max", ratio.max(), "1")
     add(lab, "l_o_identified_over_exact_min", ratio.min(), "1")
-    add(lab, "l_o_exact_max", np.max(np.asarray(bd["l_o_exact"])[lowb]), "1")
+    add(lab, "l_o_exact_max", np.max(np.asarray(fd["l_o_exact"])[lowb]), "1")
     add(lab, "l_o_identified_max", np.max(np.asarray(bd["l_o"])[lowb]), "1")
-    add(lab, "fr_error_kept_max", np.max(np.asarray(bd["fr_error_max"])[~out]), "1")
-    add(lab, "fr_error_all_max", np.max(np.asarray(bd["fr_error_max"])), "1")
-    add(lab, "n_kept_fr_error_above_0.2", int(np.sum(np.asarray(bd["fr_error_max"])[~out] > 0.2)), "1")
-    add(lab, "fr_rel_error_kept_max", np.max(np.asarray(bd["fr_rel_error_max"])[~out]), "1")
-    add(lab, "n_outliers_in_exact_family", int(np.sum(bd["outliers_in_exact_family"])), "1")
+    add(lab, "fr_error_kept_max", np.max(np.asarray(fd["fr_error_max"])[~out]), "1")
+    add(lab, "fr_error_all_max", np.max(np.asarray(fd["fr_error_max"])), "1")
+    add(lab, "n_kept_fr_error_above_0.2", int(np.sum(np.asarray(fd["fr_error_max"])[~out] > 0.2)), "1")
+    add(lab, "fr_rel_error_kept_max", np.max(np.asarray(fd["fr_rel_error_max"])[~out]), "1")
+    add(lab, "n_outliers_in_exact_family", int(np.sum(fd["outliers_in_exact_family"])), "1")
     add("Nyquist", "l_o_identified", np.asarray(bd["l_o"])[-1], "1")
-    add("Nyquist", "l_o_exact", np.asarray(bd["l_o_exact"])[-1], "1")
+    add("Nyquist", "l_o_exact", np.asarray(fd["l_o_exact"])[-1], "1")
     add("Nyquist", "w_o_gain", np.asarray(bd["w_abs"])[-1], "1")
     add("model set", "w_o_parameter_at_limit", float(bd["w_at_limit"]), "1")
     add("model set", "w_o_min_ratio_fine_grid", float(bd["w_min_ratio_fine"]), "1")
@@ -582,7 +670,9 @@ def report(params, inputs, ctx):
     from gustcli.campaigns.crosswind.report import build_report
     from gustcli.stages import reporting
 
-    parts = build_report(ctx.published, inputs["metrics"].frame, bound=inputs["bound"], loops=inputs["loops"],
+    # the bound and its check against the rig's exact family are two stages (they run side by side), one figure
+    bound = {**inputs["bound"].arrays, **inputs["fidelity"].arrays}
+    parts = build_report(ctx.published, inputs["metrics"].frame, bound=bound, loops=inputs["loops"],
                          timeseries=inputs["timeseries"].frame, setpoints=inputs["setpoints"].frame,
                          maps=inputs["maps"].frame, sweep=inputs["sweep"].frame)
     headline = reporting.published_headline(ctx, parts["metrics"])
