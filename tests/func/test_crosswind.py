@@ -260,19 +260,20 @@ def test_loops_figure_weights_are_the_tustin_discretised_paper_weights(reduced_r
 
 def test_chain_split_runs_the_diagnostics_beside_the_headline_chain():
     """Issue 16: the bound -> synthesize -> simulate -> report chain does not wait for the rig check (fidelity) or
-    the W_U sweep (one wu_sweep instance per scale, none waiting for another), which evaluate gathers in the
-    campaign file's order; the reduced configuration keeps one diagnostic scale."""
+    the W_U sweep (one wu_sweep instance per scale, none waiting for another, gathered by evaluate in the
+    campaign file's order), and the set-point tables are made beside the synthesis; the reduced configuration
+    keeps one diagnostic scale."""
     from gustcli.pipeline.graph import build_graph
 
     for reduced, scales in ((False, [0.3, 0.1, 0.03, 0.01, 0.003, 0.001]), (True, [0.01])):
         index = {i.id: i for i in build_graph(load_campaign(REPO_ROOT, "crosswind", reduced=reduced))}
         sweep = [f"wu_sweep[scale={x!r}]" for x in scales]
         assert [i for i in index if i.startswith("wu_sweep")] == sweep
-        assert set(index["fidelity"].upstream) == {"bound"}
-        assert set(index["synthesize"].upstream) == {"bound"}
-        assert set(index["simulate"].upstream) == {"synthesize", "lateral"}
+        for sid in ("fidelity", "synthesize", "setpoints"):
+            assert set(index[sid].upstream) == {"bound"}, sid
+        assert set(index["simulate"].upstream) == {"synthesize", "setpoints", "lateral"}
         for i in sweep:
-            assert set(index[i].upstream) == {"bound", "synthesize", "simulate"}
+            assert set(index[i].upstream) == {"bound", "synthesize", "setpoints", "simulate"}
         assert index["evaluate"].inputs["wu_sweep"] == ("all", sweep, "sweep")
         assert "fidelity" in index["evaluate"].upstream and "fidelity" in index["report"].upstream
 

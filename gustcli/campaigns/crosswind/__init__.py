@@ -92,22 +92,28 @@ STAGES = {
                   doc="W_T of eq. 34: the fitted w_o of the bound stage or the published eq. 26"),
         ),
     ),
+    "crosswind.setpoints": StageSpec(
+        "gustcli.campaigns.crosswind.stages", "setpoints", ('setpoints',),
+        doc='Set-point look-up over the cross-wind angle at the gust\'s Re_L (Fig. 11, versions 1 and 2, eq. 17).',
+        params=(
+            Param("Re", "float", 400000.0, range=(1e4, 1e7), doc="Re_L of the table and of the gust experiment"),
+            Param("beta_max_table", "float", 10.0, unit="deg", range=(0.0, 30.0),
+                  doc="largest cross-wind angle of the set-point table"),
+            Param("n_table", "int", 11, range=(2, 1000), doc="cross-wind angles of the set-point table"),
+        ),
+    ),
     "crosswind.simulate": StageSpec(
-        "gustcli.campaigns.crosswind.stages", "simulate", ('timeseries', 'setpoints', 'maps', 'sweep'),
-        doc='Set-point look-up and reference filter (eq. 36, Fig. 11); gust with closed-loop AFC (Fig. 12), with and '
+        "gustcli.campaigns.crosswind.stages", "simulate", ('timeseries', 'maps', 'sweep'),
+        doc='Reference filter (eq. 36) and gust with closed-loop AFC (Fig. 12) at the set-points\' Re_L, with and '
             'without anti-windup.',
         params=(
-            Param("Re", "float", 400000.0, range=(1e4, 1e7), doc="Re_L of the gust experiment"),
             Param("anti_windup", "str", "observer", choices=("observer", "none"),
                   doc="blowing-limit protection of the reported loop (observer form = back-calculation); "
                       "the other one is simulated for comparison"),
             Param("aw_rho", "float", 1.0, range=(1e-9, None),
                   doc="output-weight ratio of the anti-windup observer gain (smaller pulls harder)"),
-            Param("beta_max_table", "float", 10.0, unit="deg", range=(0.0, 30.0),
-                  doc="largest cross-wind angle of the set-point table"),
             Param("beta_peak", "float", 10.0, unit="deg", range=(0.0, 30.0), doc="peak cross-wind angle of the gust"),
             Param("f_F_hz", "float", 1.2, unit='Hz', range=(0.0, None), doc="roll-off of the reference filter (eq. 36)"),
-            Param("n_table", "int", 11, range=(2, 1000), doc="cross-wind angles of the set-point table"),
             Param("seed", "int", REQUIRED, range=(0, None), doc="sensor-noise seed of the gust run"),
             Param("t_end_s", "float", 2.0, unit='s', range=(0.0, None), doc="end of the gust run (gust front at 0)"),
             Param("t_start_s", "float", -0.3, unit='s', range=(None, 0.0), doc="start of the gust run (steady before)"),

@@ -4,16 +4,17 @@ acquire (PRBS runs on the surrogate rig, fan-out over Re_L) → identify (4-stat
 3x3 models per run, :func:`gustcli.ident.api.identify_run`) → lateral (driver-
 vehicle model, eq. 14 weights) → bound (l_o eq. 25, w_o eqs. 26-27) →
 synthesize (discrete mixed-sensitivity H∞, eq. 35, robust stability) → simulate
-(set-points Fig. 11, gust Fig. 12) → evaluate (eqs. 15-17, peaks) → report;
-beside the chain: fidelity (the set against the rig's exact family, after bound)
-and wu_sweep (one W_U-scaled diagnostic design and its gust per instance).
+(gust Fig. 12) → evaluate (eqs. 15-17, peaks) → report; beside the chain:
+fidelity (the set against the rig's exact family, after bound), setpoints (Fig. 11,
+after bound, beside synthesize; simulate reads it) and wu_sweep (one W_U-scaled
+diagnostic design and its gust per instance).
 Adapters only: inputs → numerical core → artefacts.
 """
 
 import numpy as np
 
-__all__ = ["acquire", "identify", "lateral", "bound", "fidelity", "synthesize", "simulate", "wu_sweep", "evaluate",
-           "report"]
+__all__ = ["acquire", "identify", "lateral", "bound", "fidelity", "synthesize", "setpoints", "simulate", "wu_sweep",
+           "evaluate", "report"]
 
 _NOM = (4e5, 0.0, 0.02)
 
@@ -391,7 +392,7 @@ def _gust_figures(run, t, u_op):
 def wu_sweep(params, inputs, ctx):
     """One diagnostic design of the W_U-scale sweep (not the paper's weights): eq. 35 re-solved with W_U of
     eq. 33 scaled by ``scale`` and every other setting of the headline synthesis, then the headline gust
-    (same protocol, set-points and anti-windup, read from the simulate stage's artefacts) with it."""
+    (same protocol and anti-windup, read from the simulate stage's time series, and the same set-points) with it."""
     import control
 
     from gustcli.artefacts import Arrays
@@ -430,10 +431,13 @@ def wu_sweep(params, inputs, ctx):
         **{k: np.asarray(getattr(K, k), float) for k in "ABCD"}}, kind="arrays", meta={"anti_windup": gm["anti_windup"]})}
 
 
-def simulate(params, inputs, ctx):
-    """Set-points (Fig. 11 versions 1 and 2) and natural vs controlled gust (Fig. 12), with and without
-    anti-windup; the headline controller's row of the W_U sweep (the other rows: :func:`wu_sweep`)."""
-    import control
+def setpoints(params, inputs, ctx):
+    """Set-point look-up tables over the cross-wind angle at the gust's Re_L (Fig. 11 versions 1 and 2): the drag
+    set-point r1 of largest net power savings (eq. 17) with y2 held at 0 or at the natural-flow k beta_w.
+
+    Needs only the bound's model set (operating blowing of the nominal model, C_y), so it runs beside the
+    synthesis; the simulate stage runs its gust at this table's Re_L.
+    """
     import pandas as pd
 
     from gustcli.artefacts import Table
@@ -442,18 +446,18 @@ def simulate(params, inputs, ctx):
     from gustcli.synth.reference import setpoint_table, steady_gain
 
     p = _rig(params)
-    kc, lat = inputs["controller"], inputs["lateral"]
-    Cy = np.asarray(kc["Cy"])
-    K = control.ss(kc["A"], kc["B"], kc["C"], kc["D"], float(kc["dt"]))
+    ms, bd = inputs["models"], inputs["bound"]
+    Cy = np.asarray(bd["Cy"])
     Re = float(params.get("Re", 4e5))
     a = rig.slot_area_ratios(p)
     sy = lambda b, u: rig.steady_outputs(b, u, Cy, Re, p)
     sav = lambda b, u: float(net_power_savings(sy(b, u)[0], sy(b, np.zeros(3))[0], u, a))
     k = steady_gain(lambda b: sy(b, np.zeros(3))[1])
     betas = np.linspace(0.0, float(params.get("beta_max_table", 10.0)), int(params.get("n_table", 11)))
-    u_op = np.asarray(kc["u_op"], float)
+    u_op = np.asarray(ms["u_mean"][int(ms["nominal"])], float)
     bounds = [(0.0, p.u_max)] * 3
     v1 = setpoint_table(betas, sy, sav, lambda b: 0.0, u_op, bounds)
+    ctx.progress(0.5)
     v2 = setpoint_table(betas, sy, sav, lambda b: k * b, u_op, bounds)
     nat = np.array([sy(b, np.zeros(3)) for b in betas])
     sp = pd.DataFrame({"beta": betas, "cD_nat": nat[:, 0], "y2_nat": nat[:, 1],
@@ -461,13 +465,36 @@ def simulate(params, inputs, ctx):
                        "r1_v2": v2["r1"], "y2_v2": v2["y2"], "savings_v2": v2["savings"], "ok_v2": v2["success"]})
     for j, n in enumerate(rig.INPUTS):
         sp[f"u_{n}_v1"], sp[f"u_{n}_v2"] = v1["u"][:, j], v2["u"][:, j]
+    ctx.progress(1.0)
+    return {"setpoints": Table(sp, kind="table", meta={"k_ref": k, "Re": Re})}
+
+
+def simulate(params, inputs, ctx):
+    """Natural vs controlled gust (Fig. 12) at the set-point table's Re_L, with and without anti-windup; the
+    headline controller's row of the W_U sweep (the other rows: :func:`wu_sweep`)."""
+    import control
+    import pandas as pd
+
+    from gustcli.artefacts import Table
+    from gustcli.evaluate.power import net_power_savings
+    from gustcli.campaigns.crosswind import rig
+
+    p = _rig(params)
+    kc, lat, sp = inputs["controller"], inputs["lateral"], inputs["setpoints"]
+    Cy = np.asarray(kc["Cy"])
+    K = control.ss(kc["A"], kc["B"], kc["C"], kc["D"], float(kc["dt"]))
+    Re = float(sp.meta["Re"])
+    a = rig.slot_area_ratios(p)
+    k = float(sp.meta["k_ref"])
+    u_op = np.asarray(kc["u_op"], float)
+    table = (sp.frame["beta"].to_numpy(), sp.frame["r1_v2"].to_numpy())
     dt = p.dt
     t = np.arange(int(round(float(params.get("t_start_s", -0.3)) / dt)),
                   int(round(float(params.get("t_end_s", 2.0)) / dt))) * dt
     bpk = float(params.get("beta_peak", 10.0))
     aw = str(params.get("anti_windup", "observer"))
     aw_rho = float(params.get("aw_rho", 1.0))
-    gust = lambda KK, mode: rig.gust_experiment(KK, Cy, (betas, v2["r1"]), k, t=t, Re=Re, beta_peak=bpk, u_op=u_op,
+    gust = lambda KK, mode: rig.gust_experiment(KK, Cy, table, k, t=t, Re=Re, beta_peak=bpk, u_op=u_op,
                                                 f_F=float(params.get("f_F_hz", 1.2)), seed=int(params["seed"]), p=p,
                                                 anti_windup=mode, aw_rho=aw_rho)
     run = gust(K, aw)
@@ -512,8 +539,7 @@ def simulate(params, inputs, ctx):
                                 meta={"k_ref": k, "Re": Re, "beta_peak": bpk, "anti_windup": aw,
                                       "alt_anti_windup": "none" if aw == "observer" else "observer",
                                       "f_F_hz": float(params.get("f_F_hz", 1.2)), "seed": int(params["seed"]),
-                                      "aw_rho": aw_rho}),
-            "setpoints": Table(sp, kind="table", meta={"k_ref": k})}
+                                      "aw_rho": aw_rho})}
 
 
 def _sweep_designs(kc, headline_row, sweep):
