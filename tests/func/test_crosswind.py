@@ -269,13 +269,14 @@ def test_chain_split_runs_the_diagnostics_beside_the_headline_chain():
         index = {i.id: i for i in build_graph(load_campaign(REPO_ROOT, "crosswind", reduced=reduced))}
         sweep = [f"wu_sweep[scale={x!r}]" for x in scales]
         assert [i for i in index if i.startswith("wu_sweep")] == sweep
-        for sid in ("fidelity", "synthesize", "setpoints"):
+        for sid in ("cover", "fidelity", "synthesize", "setpoints"):
             assert set(index[sid].upstream) == {"bound"}, sid
         assert set(index["simulate"].upstream) == {"synthesize", "setpoints", "lateral"}
         for i in sweep:
             assert set(index[i].upstream) == {"bound", "synthesize", "setpoints", "simulate"}
         assert index["evaluate"].inputs["wu_sweep"] == ("all", sweep, "sweep")
         assert "fidelity" in index["evaluate"].upstream and "fidelity" in index["report"].upstream
+        assert "cover" in index["evaluate"].upstream
 
 
 def test_wu_sweep_design_is_the_headline_synthesis_with_w_u_scaled(reduced_run):

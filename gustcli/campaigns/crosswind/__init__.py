@@ -65,11 +65,16 @@ STAGES = {
             Param("f_check_hz", "float", 100.0, unit="Hz", range=(0.0, None),
                   doc="upper end of the band where outliers are scored (and where the fidelity stage checks the set "
                       "against the rig)"),
-            Param("n_freq", "int", 300, range=(10, 100000), doc="log-spaced grid points (the cover check uses 4x)"),
+            Param("n_freq", "int", 300, range=(10, 100000), doc="log-spaced grid points (the cover stage checks on 4x)"),
             Param("order", "int", 1, range=(1, 4), doc="order of the fitted w_o (eq. 26: first order)"),
             Param("outlier_z", "float", 3.5, range=(0.0, None),
                   doc="modified z-score (median/MAD of the log eq. 25 terms) above which a model is an outlier"),
         ),
+    ),
+    "crosswind.cover": StageSpec(
+        "gustcli.campaigns.crosswind.stages", "cover", ('cover',),
+        doc='w_o >= l_o (eq. 27) on a grid 4x finer than the bound\'s, kept models only (with Nyquist when the grid '
+            'runs to it).',
     ),
     "crosswind.fidelity": StageSpec(
         "gustcli.campaigns.crosswind.stages", "fidelity", ('fidelity',),

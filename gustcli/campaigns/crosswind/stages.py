@@ -5,7 +5,8 @@ acquire (PRBS runs on the surrogate rig, fan-out over Re_L) → identify (4-stat
 vehicle model, eq. 14 weights) → bound (l_o eq. 25, w_o eqs. 26-27) →
 synthesize (discrete mixed-sensitivity H∞, eq. 35, robust stability) → simulate
 (gust Fig. 12) → evaluate (eqs. 15-17, peaks) → report; beside the chain:
-fidelity (the set against the rig's exact family, after bound), setpoints (Fig. 11,
+cover (w_o >= l_o on a finer grid) and fidelity (the set against the rig's exact
+family), both after bound, setpoints (Fig. 11,
 after bound, beside synthesize; simulate reads it) and wu_sweep (one W_U-scaled
 diagnostic design and its gust per instance).
 Adapters only: inputs → numerical core → artefacts.
@@ -13,7 +14,7 @@ Adapters only: inputs → numerical core → artefacts.
 
 import numpy as np
 
-__all__ = ["acquire", "identify", "lateral", "bound", "fidelity", "synthesize", "setpoints", "simulate", "wu_sweep",
+__all__ = ["acquire", "identify", "lateral", "bound", "cover", "fidelity", "synthesize", "setpoints", "simulate", "wu_sweep",
            "evaluate", "report"]
 
 _NOM = (4e5, 0.0, 0.02)
@@ -182,8 +183,8 @@ def bound(params, inputs, ctx):
 
     Outliers: robust (median/MAD) z-score of each model's eq. 25 term over the set, per frequency up to
     ``f_check_hz``.  The weight is fitted on the pre-warped grid to Nyquist, i.e. for the Tustin weight the
-    synthesis uses.  The check of the set against the rig's exact family is the :func:`fidelity` stage (it
-    needs nothing the synthesis uses, so it runs beside it).
+    synthesis uses.  The checks the synthesis does not need run beside it as their own stages: w_o >= l_o on a
+    finer grid (:func:`cover`) and the set against the rig's exact family (:func:`fidelity`).
     """
     import warnings
 
@@ -221,12 +222,6 @@ def bound(params, inputs, ctx):
                                                 return_info=True, objective_freq_hz=f)
     at_limit = list(info["at_limit"])
     w_abs = np.abs(np.polyval(num, 2j * np.pi * prewarp_hz(f, dt)) / np.polyval(den, 2j * np.pi * prewarp_hz(f, dt)))
-    # cover check on a 4x finer grid (l_o recomputed there, kept models only)
-    ff = np.geomspace(f[0], f[-1], 4 * n - 3)
-    if params.get("f_max_hz") is None:
-        ff = np.r_[ff, 0.5 / dt]  # Nyquist (pre-warped to infinity: the weight's high-frequency gain)
-    l_fine = output_uncertainty(plant_set(ff), nom, outlier, freq_hz=ff).l_o
-    w_fine = np.abs(np.polyval(num, 2j * np.pi * prewarp_hz(ff, dt)) / np.polyval(den, 2j * np.pi * prewarp_hz(ff, dt)))
     sv = np.linalg.svd(Gp, compute_uv=False)
     modelset = {k: cat[k] for k in ("A", "B", "C", "D", "delay", "u_mean", "y_mean", "fit", "runs")}
     modelset.update(dt=np.array(dt), inputs=parts[0]["inputs"], outputs=parts[0]["outputs"],
@@ -239,12 +234,32 @@ def bound(params, inputs, ctx):
                          "outlier": outlier, "outlier_z": z, "outlier_z_limit": np.array(float(params.get("outlier_z", 3.5))),
                          "runs": cat["runs"], "op": op, "f_check_hz": np.array(f_chk),
                          "w_at_limit": np.array(float(bool(at_limit))),
-                         "w_min_ratio_fine": np.array(float(np.min(w_fine / np.maximum(l_fine, 1e-300)))),
-                         "n_fine": np.array(ff.size)},
+                         "to_nyquist": np.array(params.get("f_max_hz") is None)},
                         kind="bound", meta={"max_ratio": float(info["max_ratio"]), "at_limit": at_limit,
                                             "warnings": [str(w.message) for w in caught]}),
         "models": Arrays(modelset, kind="modelset"),
     }
+
+
+def cover(params, inputs, ctx):
+    """w_o >= l_o (eq. 27) checked on a grid 4x finer than the bound's (l_o recomputed there, kept models only,
+    with Nyquist itself when the bound's grid runs to it): the smallest |w_o| / l_o."""
+    from gustcli.artefacts import Arrays
+    from gustcli.uncertainty.multiplicative import output_uncertainty
+
+    p = _rig(params)
+    bd, ms = inputs["bound"], inputs["models"]
+    f, num, den = (np.asarray(bd[k]) for k in ("freq_hz", "w_num", "w_den"))
+    dt = float(ms["dt"])
+    ff = np.geomspace(f[0], f[-1], 4 * f.size - 3)
+    if bool(bd["to_nyquist"]):
+        ff = np.r_[ff, 0.5 / dt]  # Nyquist (pre-warped to infinity: the weight's high-frequency gain)
+    l_fine = output_uncertainty(_plant_set(ms, dt, np.asarray(bd["Cy"]), ff, p), int(ms["nominal"]),
+                                np.asarray(ms["outlier"], bool), freq_hz=ff).l_o
+    w_fine = np.abs(np.polyval(num, 2j * np.pi * prewarp_hz(ff, dt)) / np.polyval(den, 2j * np.pi * prewarp_hz(ff, dt)))
+    return {"cover": Arrays({"freq_hz": ff, "l_o": l_fine, "w_abs": w_fine,
+                             "w_min_ratio_fine": np.array(float(np.min(w_fine / np.maximum(l_fine, 1e-300)))),
+                             "n_fine": np.array(ff.size)}, kind="arrays")}
 
 
 def fidelity(params, inputs, ctx):
@@ -629,7 +644,7 @@ def evaluate(params, inputs, ctx):
     add("Nyquist", "l_o_exact", np.asarray(fd["l_o_exact"])[-1], "1")
     add("Nyquist", "w_o_gain", np.asarray(bd["w_abs"])[-1], "1")
     add("model set", "w_o_parameter_at_limit", float(bd["w_at_limit"]), "1")
-    add("model set", "w_o_min_ratio_fine_grid", float(bd["w_min_ratio_fine"]), "1")
+    add("model set", "w_o_min_ratio_fine_grid", float(inputs["cover"]["w_min_ratio_fine"]), "1")
     k_, w1, w2 = first_order_parameters(bd["w_num"], bd["w_den"]) if len(bd["w_num"]) == 2 else (np.nan,) * 3
     add("model set", "w_o_k", k_, "1")
     add("model set", "w_o_f1_hz", w1 / (2 * np.pi), "Hz")
