@@ -11,14 +11,18 @@ as ``tdt2025.simulate`` does.  1 kHz, ``--duration`` s (default 20 s = 20 000 sa
 Rows (samples/s = closed-loop samples simulated per second of wall time):
 
 * ``gustcli campaign loop``: ``run_feedback`` on the RigSimulator with the controller engaged
-  from t = 0 (ramp = 1), one closed-loop pass, everything the campaign does per pass: the rig's
-  gust and vane signals, its seeded noise stream (27 channels, sniffer turbulence included,
-  drawn as ``measure()`` draws it) and the compiled kernel ``gustcli.sim.kernel.closed_loop``,
+  from t = 0 (ramp = 1), one closed-loop pass, everything the campaign does per closed-loop pass:
+  the rig's gust and vane signals, its seeded noise stream (27 channels, sniffer turbulence
+  included, the rows ``measure()`` draws) and the compiled kernel ``gustcli.sim.kernel.closed_loop``,
   which forms all 27 ``measure()`` outputs in the loop; the reference of the ratio and
-  difference columns;
+  difference columns.  The noise record is drawn once per record and process
+  (``loop._record_noise``): in the campaign the open-loop reference pass draws it and the
+  closed-loop pass reads it; here the warm-up call draws it (the last row times the pass that
+  draws it);
 * gustcli ``run_gla_case`` as the ``sim_nasa`` stage runs it: open-loop reference pass plus
-  the closed-loop pass (engaged at 6 s, 2 s ramp, commands clipped to +-10 deg); samples/s
-  counts the N closed-loop samples (the open-loop pass is extra work);
+  the closed-loop pass (engaged at 6 s, 2 s ramp, commands clipped to +-10 deg), both memos
+  (open-loop record, noise record) forgotten before every repetition: the first row of a
+  frequency; samples/s counts the N closed-loop samples (the open-loop pass is extra work);
 * ``gustcli.sim.kernel.closed_loop`` alone on the same loop, its inputs (gust, noise) built
   outside the timer as for the dlsim row (like for like; the campaign row also generates the
   rig's gust and noise streams and assembles all 27 outputs);
@@ -29,7 +33,9 @@ Rows (samples/s = closed-loop samples simulated per second of wall time):
   sensor noise, identical to the rig's; initial state the rig's periodic steady state);
 * gustcli ``sim.closed_loop.simulate_lti_loop`` (the loop closed analytically and run
   with dlsim), with the open-loop record as output disturbance (superposition); its time
-  includes producing that record with the rig's vectorised ``simulate()``.
+  includes producing that record with the rig's vectorised ``simulate()``;
+* the campaign-loop row's ``run_feedback`` with the noise memo forgotten before every
+  repetition: the pass draws the record's noise stream (what a record's first pass costs).
 
 No saturation is active in the ramp = 1 run (checked), so the linear paths simulate the
 same system; ``max |d SG01|`` is the largest difference of the noisy SG01 record
@@ -219,8 +225,8 @@ def main(argv=None):
         # the open-loop reference pass is memoised per process (rows sharing a rig share it): forgotten before
         # every repetition, so this row times both passes as a first row of a frequency runs them
         ("gustcli run_gla_case as sim_nasa runs it (OL ref + CL pass, ramp, clip)",
-         lambda: (loop.clear_open_loop_memo(), loop.run_gla_case(rig, cd, N, float(sim["engage_s"]),
-                                                                 float(sim["ramp_s"])))[1], None),
+         lambda: (loop.clear_open_loop_memo(), loop.clear_noise_memo(),
+                  loop.run_gla_case(rig, cd, N, float(sim["engage_s"]), float(sim["ramp_s"])))[2], None),
         ("gustcli sim.kernel.closed_loop, inputs prebuilt as for dlsim (same loop)",
          kernel_same_inputs, lambda o: o),
         ("gustcli run_feedback, generic measure()/step() in NumPy (before)",
@@ -231,8 +237,13 @@ def main(argv=None):
          lambda: scipy.signal.dlsim((A, B, C, D, DT), W, x0=x0), lambda o: o[1][:, i_sg]),
         ("gustcli simulate_lti_loop (dlsim) + rig.simulate OL record",
          lti_loop, lambda o: o["y"][:, j_sg]),
+        ("gustcli run_feedback as row 1, noise record drawn in the pass (first pass)",
+         lambda: (loop.clear_noise_memo(), loop.run_feedback(rig, cd, N, ones))[1], lambda o: o["y"][:, i_sg]),
     ]
-    loop.run_feedback(rig, cd, 10, ones[:10])  # first call of the kernel in this process (cache load)
+    # first call of the kernel in this process (cache load); it draws the record's noise stream, as the
+    # open-loop reference pass does in the campaign
+    rig.reset()
+    loop.run_feedback(rig, cd, N, ones)
     rows = []
     for (label, _, sg), (best, med, cpu, out) in zip(methods, timed_round_robin([m[1] for m in methods],
                                                                                 args.repeat, rig.reset)):
@@ -263,11 +274,15 @@ def main(argv=None):
         print(f"{r['method']:<76} | {r['samples_per_s']:10.0f} | {r['ratio']:15.2f} | "
               f"{r['cpu_samples_per_s']:13.0f} | {r['cpu_ratio']:9.2f} | {d:>12} | {r['spread']:5.0%}")
     dl = next(r for r in table if "dlsim" in r["method"] and r["method"].startswith("scipy"))
-    kr = table[2]
+    kr = next(r for r in table if r["method"].startswith("gustcli sim.kernel.closed_loop"))
     print(f"campaign loop / scipy.signal.dlsim = {table[0]['samples_per_s'] / dl['samples_per_s']:.2f}x wall, "
           f"{table[0]['cpu_samples_per_s'] / dl['cpu_samples_per_s']:.2f}x CPU time; kernel alone (same inputs) / "
           f"dlsim = {kr['samples_per_s'] / dl['samples_per_s']:.2f}x wall, "
           f"{kr['cpu_samples_per_s'] / dl['cpu_samples_per_s']:.2f}x CPU time")
+    fp = table[-1]
+    print(f"campaign loop drawing the noise record (a record's first pass) / dlsim = "
+          f"{fp['samples_per_s'] / dl['samples_per_s']:.2f}x wall, "
+          f"{fp['cpu_samples_per_s'] / dl['cpu_samples_per_s']:.2f}x CPU time")
     print("ratio = time of the campaign-loop row / time of the row; "
           "d SG01 in microstrain (SG01 rms ~ 100); "
           "spread = median/best - 1 over the repeats")

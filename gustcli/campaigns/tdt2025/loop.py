@@ -260,6 +260,65 @@ def _rig_noise(rig, n):
 #: Rows per noise block of ``RigSimulator._noise`` (its refill size).
 _NOISE_BLOCK = 4096
 
+#: Noise records of this process (:func:`_record_noise`), keyed by everything that determines them
+#: (:func:`_noise_key`); oldest first, at most :data:`_NOISE_MEMO_MAX` (a 30 s record at 1 kHz is 6.5 MB).
+_NOISE_MEMO = {}
+_NOISE_MEMO_MAX = 8
+
+
+def _noise_key(rig, n):
+    """What fixes the next ``n`` rows of a RigSimulator's noise stream, or None (block buffer not used up).
+
+    With the buffer used up (as after ``reset()``), the rows :func:`_rig_noise` returns are a function of the
+    two generators' states (white noise, sniffer turbulence), the turbulence's last value and the rig's noise
+    constants (sigmas and turbulence filter: from the spec, the condition and ``dt``).
+    """
+    if rig._noise_i < rig._noise_buf.shape[0]:
+        return None
+    return (repr(rig.spec), repr(rig.cond), float(rig.dt), len(rig.output_names), repr(rig._rng.bit_generator.state),
+            repr(rig._turb_rng.bit_generator.state), float(rig._turb_x), int(n))
+
+
+def _noise_state(rig):
+    """The rig's noise-stream position: generator states, turbulence value, block buffer and its index."""
+    return (rig._rng.bit_generator.state, rig._turb_rng.bit_generator.state, rig._turb_x, rig._noise_buf,
+            rig._noise_i)
+
+
+def _set_noise_state(rig, state):
+    """Put the rig's noise stream at ``state`` (:func:`_noise_state`)."""
+    rig._rng.bit_generator.state, rig._turb_rng.bit_generator.state, rig._turb_x, rig._noise_buf, \
+        rig._noise_i = state
+
+
+def clear_noise_memo():
+    """Forget the memoised noise records (benchmarks that time the draw)."""
+    _NOISE_MEMO.clear()
+
+
+def _record_noise(rig, n):
+    """:func:`_rig_noise` drawn once per process for equal streams: the array is shared, read it only.
+
+    Both passes of a GLA run (open-loop reference, closed loop) start from ``reset()`` with the same seed, and
+    every row of a frequency flies the same rig, so they all read the same noise record: it is drawn the first
+    time and later calls get the same array (the same values bit for bit) with the rig's stream left exactly
+    where drawing would leave it (generator states, turbulence, partly used block).  The kernel only reads it
+    (``y_out`` is a new array).
+    """
+    key = _noise_key(rig, n) if _fast_rig(rig) else None
+    if key is None:
+        return _rig_noise(rig, n)
+    hit = _NOISE_MEMO.get(key)
+    if hit is not None:
+        _set_noise_state(rig, hit[1])
+        return hit[0]
+    E = _rig_noise(rig, n)
+    rig._noise_buf.flags.writeable = False  # shared with the memo's end state (the rig only reads it)
+    while len(_NOISE_MEMO) >= _NOISE_MEMO_MAX:
+        _NOISE_MEMO.pop(next(iter(_NOISE_MEMO)))
+    _NOISE_MEMO[key] = (E, _noise_state(rig))
+    return E
+
 
 def _rig_inputs(rig, n):
     """State-independent terms of ``n`` samples of ``RigSimulator.measure()``/``step()`` from ``rig.k``.
@@ -268,7 +327,7 @@ def _rig_inputs(rig, n):
     of the output feedthrough (``RigSimulator._gust``: vane angle, rate, acceleration at the
     model, angle at the sniffer) and the vane angle at ``t_k``; ``E`` (n, p) the unit noise rows
     (zeros when the rig is noise-free) drawn from the rig's own stream, which is advanced by ``n``
-    samples (scaled by ``rig._sigma`` in the kernel).
+    samples (scaled by ``rig._sigma`` in the kernel); ``E`` may be shared (:func:`_record_noise`): read only.
 
     All columns are sinusoids of one phase ``pm = w (t_k - t_model) + theta_0`` shifted by
     constants, so ``G = [sin pm, cos pm] K`` with a (2, 9) matrix ``K`` of angle-addition
@@ -276,7 +335,7 @@ def _rig_inputs(rig, n):
     round-off, about 1e-15 of the amplitude).
     """
     p = len(rig.output_names)
-    E = _rig_noise(rig, n) if rig.noise else np.zeros((n, p))
+    E = _record_noise(rig, n) if rig.noise else np.zeros((n, p))
     if not rig.freq_hz:
         return np.zeros((n, 9)), E
     w = 2.0 * math.pi * rig.freq_hz
@@ -322,7 +381,7 @@ def _open_loop_rig(rig, n):
     z0 = np.zeros((0, 0))
     out = closed_loop(n, _rig_plant(rig), (z0, np.zeros((0, 3)), z0, np.zeros((3, 0))),
                       lo=rig._lo, hi=rig._hi, w=G, wy=E, wy_scale=rig._sigma, meas=np.zeros(0, dtype=int),
-                      x0=rig.z, states=False, y_out=E)
+                      x0=rig.z, states=False)
     rig.z = out["x_end"]
     rig.k += n
     rig._u_last = np.clip(np.zeros(3), rig._lo, rig._hi)
@@ -351,7 +410,7 @@ def _run_feedback_rig(rig, ctrl, n_steps, ramp, ext=None, record=None):
                       lo=rig._lo, hi=rig._hi, ramp=np.asarray(ramp, dtype=float)[:n], filt=ctrl.filt,
                       feedback="output", w=G, wy=E, wy_scale=rig._sigma, wc=_gemv_rows(ctrl.B_s, ext) if ns else None,
                       wu=_gemv_rows(ctrl.D_s, ext) if ns else None, x0=rig.z, meas=midx, states=False,
-                      record=record, y_out=E)  # the outputs overwrite the noise rows (read first)
+                      record=record)  # E may be the memo's noise record: the outputs go to a new array
     rig.z = out["x_end"]
     rig.k += n
     if n:
@@ -530,7 +589,9 @@ def run_gla_case(rig, ctrl, n_steps, engage_s, ramp_s, external=None, feedforwar
     Notes
     -----
     The open-loop pass of a ``RigSimulator`` is memoised per process (:func:`_open_loop_memo`): rows that
-    differ only in the controller share it, bit for bit.
+    differ only in the controller share it, bit for bit.  The noise record is drawn once for both passes (and
+    every row flying the same rig, :func:`_record_noise`): the closed-loop pass reads the rows the open-loop
+    pass drew.
     """
     dt = rig.dt
     t = dt * np.arange(n_steps)

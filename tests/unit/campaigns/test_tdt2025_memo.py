@@ -86,3 +86,60 @@ def test_design_model_memo_matches_uncached():
     assert _bits(lqgm.nasa_design_model(*args).A) == _bits(ref.A)
     other = lqgm.nasa_design_model(ase, act, 2 * np.pi * 3.0, 5, list(rig_mod.SURFACES), 10.0, 2, [0.5, 12.0])
     assert not np.array_equal(other.E, ref.E)
+
+
+@pytest.mark.parametrize("n", [9000, 8192])
+def test_noise_record_drawn_once_equals_the_draws_it_replaces(n):
+    """The noise record read by both passes of a GLA run (and every row flying the same rig) is the stream each
+    pass drew before, bit for bit, and it leaves the rig's stream where that draw left it."""
+    loop.clear_noise_memo()
+    draws = []
+    for _ in range(2):                           # the open-loop and the closed-loop pass drawing each
+        r = rig_mod.RigSimulator(freq_hz=1.0, seed=8)
+        draws.append((loop._rig_noise(r, n), np.array([r._noise() for _ in range(5000)])))
+    assert _bits(draws[0][0]) == _bits(draws[1][0])
+    r = rig_mod.RigSimulator(freq_hz=1.0, seed=8)
+    first = loop._record_noise(r, n)             # drawn and kept
+    assert len(loop._NOISE_MEMO) == 1
+    assert _bits(first) == _bits(draws[0][0]) and _bits(np.array([r._noise() for _ in range(5000)])) == \
+        _bits(draws[0][1])
+    r.reset()
+    again = loop._record_noise(r, n)             # the second pass: the same array, the stream moved on as drawn
+    assert again is first and len(loop._NOISE_MEMO) == 1
+    assert _bits(np.array([r._noise() for _ in range(5000)])) == _bits(draws[0][1])
+    r.reset()
+    loop._rig_noise(r, 100)                      # mid-block: not served from the memo
+    assert loop._noise_key(r, n) is None
+    other = rig_mod.RigSimulator(freq_hz=1.0, seed=9)  # another seed: its own stream
+    assert not np.array_equal(loop._record_noise(other, n), first) and len(loop._NOISE_MEMO) == 2
+    loop.clear_noise_memo()
+
+
+def test_gla_case_reads_its_noise_record_and_leaves_it_unchanged():
+    """A GLA run with the noise drawn once (memo) equals the run drawing it in both passes, bit for bit, and
+    neither pass writes into the shared record."""
+    rng = np.random.default_rng(2)
+    ctrl = _ctrl(rng)
+    n = 3000
+
+    def case():
+        r = rig_mod.RigSimulator(freq_hz=1.0, seed=7, phase_rad=0.3)
+        return loop.run_gla_case(r, ctrl, n, 0.5, 0.5), r
+    loop.clear_noise_memo()                      # no reuse: each pass draws its noise (memo cleared before each)
+    r = rig_mod.RigSimulator(freq_hz=1.0, seed=7, phase_rad=0.3)
+    y_ol = loop._open_loop_record(r, n, vectorised=False)
+    loop.clear_noise_memo()
+    r.reset()
+    drawn = [(y_ol, loop.run_feedback(r, ctrl, n, loop.ramp_profile(1e-3 * np.arange(n), 0.5, 0.5))["y"])]
+    loop.clear_open_loop_memo()
+    loop.clear_noise_memo()
+    out, r = case()
+    (E, _), = loop._NOISE_MEMO.values()
+    E0 = E.copy()
+    again, _ = case()                            # both memos hit
+    assert _bits(out["y_ol"]) == _bits(drawn[0][0]) and _bits(out["y_cl"]) == _bits(drawn[0][1])
+    assert _bits(again["y_cl"]) == _bits(drawn[0][1])
+    assert _bits(E) == _bits(E0) and not np.shares_memory(out["y_cl"], E)
+    assert r.measure().shape == (len(r.output_names),)  # the rig's stream goes on after the run
+    loop.clear_open_loop_memo()
+    loop.clear_noise_memo()
