@@ -14,8 +14,9 @@ Rows (samples/s = closed-loop samples simulated per second of wall time):
   from t = 0 (ramp = 1), one closed-loop pass, everything the campaign does per closed-loop pass:
   the rig's gust and vane signals, its seeded noise stream (27 channels, sniffer turbulence
   included, the rows ``measure()`` draws) and the compiled kernel ``gustcli.sim.kernel.closed_loop``,
-  which forms all 27 ``measure()`` outputs in the loop; the reference of the ratio and
-  difference columns.  The noise record is drawn once per record and process
+  which forms in the loop the ``measure()`` outputs the campaign scores (``stages.FLY_OUTPUTS``:
+  SG01, LASER) and the four the controller reads (bit for bit as forming all 27); the reference
+  of the ratio and difference columns.  The noise record is drawn once per record and process
   (``loop._record_noise``): in the campaign the open-loop reference pass draws it and the
   closed-loop pass reads it; here the warm-up call draws it (the last row times the pass that
   draws it);
@@ -186,6 +187,8 @@ def main(argv=None):
     i_sg = names.index("SG01")
     p0 = rig._m.C.shape[0]
     ones = np.ones(N)
+    fly = stages.FLY_OUTPUTS  # the outputs the campaign's closed-loop pass forms (besides the measured ones)
+    c_sg = fly.index("SG01")
 
     # inputs of the LTI paths, the rig's own: gust at t_k + dt/2 and t_k, noise stream of the seed
     rig.reset()
@@ -221,12 +224,13 @@ def main(argv=None):
 
     methods = [
         ("gustcli campaign loop: run_feedback, compiled kernel (ramp = 1, one CL pass)",
-         lambda: loop.run_feedback(rig, cd, N, ones), lambda o: o["y"][:, i_sg]),
+         lambda: loop.run_feedback(rig, cd, N, ones, outputs=fly), lambda o: o["y"][:, c_sg]),
         # the open-loop reference pass is memoised per process (rows sharing a rig share it): forgotten before
         # every repetition, so this row times both passes as a first row of a frequency runs them
         ("gustcli run_gla_case as sim_nasa runs it (OL ref + CL pass, ramp, clip)",
          lambda: (loop.clear_open_loop_memo(), loop.clear_noise_memo(),
-                  loop.run_gla_case(rig, cd, N, float(sim["engage_s"]), float(sim["ramp_s"])))[2], None),
+                  loop.run_gla_case(rig, cd, N, float(sim["engage_s"]), float(sim["ramp_s"]), outputs=fly))[2],
+         None),
         ("gustcli sim.kernel.closed_loop, inputs prebuilt as for dlsim (same loop)",
          kernel_same_inputs, lambda o: o),
         ("gustcli run_feedback, generic measure()/step() in NumPy (before)",
@@ -238,12 +242,13 @@ def main(argv=None):
         ("gustcli simulate_lti_loop (dlsim) + rig.simulate OL record",
          lti_loop, lambda o: o["y"][:, j_sg]),
         ("gustcli run_feedback as row 1, noise record drawn in the pass (first pass)",
-         lambda: (loop.clear_noise_memo(), loop.run_feedback(rig, cd, N, ones))[1], lambda o: o["y"][:, i_sg]),
+         lambda: (loop.clear_noise_memo(), loop.run_feedback(rig, cd, N, ones, outputs=fly))[1],
+         lambda o: o["y"][:, c_sg]),
     ]
     # first call of the kernel in this process (cache load); it draws the record's noise stream, as the
     # open-loop reference pass does in the campaign
     rig.reset()
-    loop.run_feedback(rig, cd, N, ones)
+    loop.run_feedback(rig, cd, N, ones, outputs=fly)
     rows = []
     for (label, _, sg), (best, med, cpu, out) in zip(methods, timed_round_robin([m[1] for m in methods],
                                                                                 args.repeat, rig.reset)):

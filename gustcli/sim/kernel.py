@@ -26,7 +26,7 @@ Per sample ``k`` (all exogenous terms precomputed by the caller, one row per sam
 1. outputs ``y = C x + D_w w[k] + s * w_y[k]`` (``s`` a factor per output, e.g. noise sigmas;
    strictly proper plant: ``y`` does not depend on the command of sample ``k``); the controller
    reads the measured rows ``y_m = y[meas]``, the others are outputs only (formed here, so the
-   caller needs no state record to form them);
+   caller needs no state record to form them; ``y_rows`` forms only some of them);
 2. controller output ``u = ramp[k] (C_c x_c + w_u[k])`` (engagement ramp);
 3. command filter (optional) ``cmd = C_f f + D_f u``, ``f+ = P_f f + G_f u`` (else ``cmd = u``);
 4. actuator limits: rate ``a = clip(cmd, a_prev - r, a_prev + r)`` (``r`` per sample; none by default),
@@ -130,7 +130,7 @@ _FORMS = {}
 _CACHE_SIZE = 64
 
 
-def matrix(M):
+def matrix(M, rows=None):
     """Kernel form of a matrix ``M`` (r, c): a tuple of 13 arrays, three parts summed in a fixed order.
 
     1. compressed sparse rows ``(P, I, X)`` (:func:`csr`) of the entries not in 2 or 3;
@@ -147,6 +147,11 @@ def matrix(M):
     then the remainder), then the diagonals in ascending offset, then the bands' columns in
     order (left to right, four at a time): a fixed order, so results are reproducible bit for bit.
     The arrays are shared between calls with equal matrices (read-only to the kernel).
+
+    ``rows`` (strictly increasing row indices, optional): the form of ``M[rows]`` that sums every
+    row exactly as the form of ``M`` does (:func:`_select_rows`), so ``matrix(M, rows) v`` is
+    ``(matrix(M) v)[rows]`` bit for bit (the form of ``M[rows]`` built afresh could group the entries
+    otherwise and differ by round-off).
     """
     M = np.array(M, dtype=float, ndmin=2)
     key = (M.shape, hashlib.blake2b(M.tobytes(), digest_size=16).digest())
@@ -155,7 +160,53 @@ def matrix(M):
         if len(_FORMS) >= _CACHE_SIZE:
             _FORMS.pop(next(iter(_FORMS)))
         form = _FORMS[key] = _matrix(M)
-    return form
+    if rows is None:
+        return form
+    rows = np.asarray(rows, dtype=np.int64).reshape(-1)
+    if rows.size and (rows[0] < 0 or rows[-1] >= M.shape[0] or np.any(np.diff(rows) <= 0)):
+        raise ValueError(f"rows must be strictly increasing indices of the {M.shape[0]} rows, got {rows.tolist()}")
+    rkey = key + (rows.tobytes(),)
+    sub = _FORMS.get(rkey)
+    if sub is None:
+        if len(_FORMS) >= _CACHE_SIZE:
+            _FORMS.pop(next(iter(_FORMS)))
+        sub = _FORMS[rkey] = _select_rows(form, rows)
+    return sub
+
+
+def _select_rows(form, rows):
+    """The kernel form ``form`` restricted to ``rows`` (increasing), every row summed in the same order.
+
+    Sparse rows keep their entries in order; each selected row's diagonal entries become one-entry
+    segments in the order of their diagonals (the order they are added in); each band keeps its
+    columns and their grouping by four, over its selected rows (contiguous in the new numbering).
+    """
+    P, I, X, DO, DS, DL, DP, DV, BC, BS, BL, BV, J = form  # noqa: E741
+    new = {int(r): i for i, r in enumerate(rows)}
+    take = [np.arange(P[r], P[r + 1]) for r in rows]
+    take = np.concatenate(take) if take else np.zeros(0, dtype=np.int64)
+    P2 = np.zeros(rows.size + 1, dtype=np.int64)
+    P2[1:] = np.cumsum(P[rows + 1] - P[rows])
+    do, ds, dv = [], [], []
+    for d in range(DO.size):
+        for t in range(int(DL[d])):
+            r = int(DS[d]) + t
+            if r in new:  # entry (r, r + DO[d]) -> row new[r], same column
+                ds.append(new[r])
+                do.append(r + int(DO[d]) - new[r])
+                dv.append(DV[DP[d] + t:DP[d] + t + 1])
+    bs, bl, sel = [], [], []
+    for b in range(BS.size):
+        rs = [r for r in range(int(BS[b]), int(BS[b] + BL[b])) if r in new]
+        bs.append(new[rs[0]] if rs else 0)
+        bl.append(len(rs))
+        sel.append([r - int(BS[b]) for r in rs])
+    BV2 = np.zeros((J.size, max(bl, default=0)))
+    for b in range(BS.size):
+        BV2[BC[b]:BC[b + 1], :bl[b]] = BV[BC[b]:BC[b + 1]][:, sel[b]]
+    i64 = np.int64
+    return (P2, I[take].astype(i64), X[take].astype(np.float64), np.asarray(do, dtype=i64)) + \
+        _segments(ds, [1] * len(ds), dv) + (BC, np.asarray(bs, dtype=i64), np.asarray(bl, dtype=i64), BV2, J)
 
 
 def _matrix(M):
@@ -269,19 +320,20 @@ def _mvt(M, v, out):
 
 
 @njit(cache=True)
-def _loop(n, Pm, Cy, meas, w, wx, has_wx, wy, wys, Cu, Cc, wc, has_wc, wu, has_wu, F, has_filt,
+def _loop(n, Pm, Cy, meas, w, wx, has_wx, wy, ycol, wys, Cu, Cc, wc, has_wc, wu, has_wu, F, has_filt,
           ramp, lo, hi, rate, has_rate, a0, fb_applied, x0, xc0, f0, store_x, Rc, X, XC, Y, U, CMD, APP, REC):
     """Steps 1-6 with the products merged: ``Pm = [A_p B_p B_w]``, ``Cy = [C 0 D_w]``,
     ``Cu = [A_c B_cu B_cy]``, ``F = [[P_f G_f], [C_f D_f]]`` (one matrix-vector product per
-    update, on ``[x; a; w[k]]`` for the plant).  All outputs ``y = C x + D_w w[k] + w_y[k]`` are
-    recorded in ``Y`` (``w_y[k]`` scaled per column by ``wys``); the controller reads ``y[meas]``;
+    update, on ``[x; a; w[k]]`` for the plant).  The outputs ``y = C x + D_w w[k] + w_y[k]`` of the
+    rows of ``Cy`` are recorded in ``Y`` (row ``i`` reads column ``ycol[i]`` of ``w_y[k]``, scaled by
+    ``wys[ycol[i]]``); the controller reads ``y[meas]`` (indices of ``Cy``'s rows);
     ``rate`` is read only when ``has_rate``.  ``X`` and ``XC`` are written only when
     ``store_x``; ``REC[k] = R_c x_c[k]``.
 
     The output arrays ``X .. APP`` are allocated by the caller with NumPy, which asks the kernel
     for huge pages; arrays allocated here took one page fault per 4 KiB (about a third of the
     loop's time on the loaded benchmark machine)."""
-    nx, nc, m, q, ny, nf, nw = x0.size, xc0.size, lo.size, meas.size, wy.shape[1], f0.size, w.shape[1]
+    nx, nc, m, q, ny, nf, nw = x0.size, xc0.size, lo.size, meas.size, ycol.size, f0.size, w.shape[1]
     nr = REC.shape[1]
     a = a0.copy()
     xa = np.empty(nx + m + nw)     # [x; a; w[k]]
@@ -312,7 +364,8 @@ def _loop(n, Pm, Cy, meas, w, wx, has_wx, wy, wys, Cu, Cc, wc, has_wc, wu, has_w
             xa[nx + m + i] = w[k, i]
         _mvt(Cy, xa, yb)
         for i in range(ny):
-            yb[i] += wy[k, i] * wys[i]
+            jc = uint64(ycol[i])
+            yb[i] += wy[k, jc] * wys[jc]
             Y[k, i] = yb[i]
         for i in range(q):
             v[nc + m + i] = yb[meas[i]]
@@ -423,7 +476,7 @@ def _c(a):
 
 def closed_loop(n, plant, controller, *, lo, hi, ramp=None, rate=None, a0=None, filt=None,
                 feedback="output", w=None, wx=None, wy=None, wc=None, wu=None, x0=None, xc0=None, f0=None,
-                meas=None, states=True, record=None, wy_scale=None, y_out=None):
+                meas=None, states=True, record=None, wy_scale=None, y_out=None, y_rows=None):
     """Run ``n`` samples of the closed loop of the module docstring (steps 1-6).
 
     Parameters
@@ -465,7 +518,13 @@ def closed_loop(n, plant, controller, *, lo, hi, ramp=None, rate=None, a0=None, 
         Factor per output of ``w_y`` (e.g. sensor noise sigmas with ``w_y`` unit noise; default 1).
     y_out : ndarray, shape (n, ny), optional
         C-contiguous float64 array receiving ``y`` (it may be ``wy`` itself: row ``k`` of ``w_y``
-        is read before row ``k`` of ``y`` is written, and never again).
+        is read before row ``k`` of ``y`` is written, and never again); shape (n, len(y_rows))
+        with ``y_rows`` (then it must not be ``wy``).
+    y_rows : array_like of int, shape (r,), optional
+        Strictly increasing rows of ``C`` formed and returned (default all): ``y`` is then (n, r),
+        column ``i`` the output of row ``y_rows[i]``, equal bit for bit to that column of the run
+        forming all rows (:func:`matrix` with ``rows``); ``meas`` must be among them.  ``w_y`` and
+        ``wy_scale`` keep all ``ny`` columns.
     record : array_like, shape (r, nc), optional
         Controller-state combinations recorded every sample: ``rec[k] = record @ xc[k]``.
 
@@ -474,7 +533,7 @@ def closed_loop(n, plant, controller, *, lo, hi, ramp=None, rate=None, a0=None, 
     dict
         ``x`` (n + 1, nx) and ``xc`` (n + 1, nc) states (row k: before sample k's update; None
         unless ``states``), ``x_end`` (nx,) and ``xc_end`` (nc,) final states, ``y`` (n, ny)
-        outputs, ``u`` (n, m) ramped controller output, ``cmd`` (n, m) filtered command before
+        outputs ((n, r) with ``y_rows``), ``u`` (n, m) ramped controller output, ``cmd`` (n, m) filtered command before
         the limits, ``applied`` (n, m), ``rec`` (n, r) (None without ``record``), ``f`` (nf,)
         final filter state.
     """
@@ -517,16 +576,23 @@ def closed_loop(n, plant, controller, *, lo, hi, ramp=None, rate=None, a0=None, 
     Dw = np.asarray(plant[4], dtype=float).reshape(ny, nw) if len(plant) > 4 else np.zeros((ny, nw))
     R = np.zeros((0, nc)) if record is None else np.asarray(record, dtype=float).reshape(-1, nc)
     states = bool(states)
+    ycol, meas_y = np.arange(ny, dtype=np.int64), meas
+    if y_rows is not None:  # form only these rows; the controller reads its rows among them
+        ycol = np.asarray(y_rows, dtype=np.int64).reshape(-1)
+        pos = {int(r): i for i, r in enumerate(ycol)}
+        if not set(meas.tolist()) <= set(pos):
+            raise ValueError(f"y_rows must include the measured rows {meas.tolist()}, got {ycol.tolist()}")
+        meas_y = np.array([pos[int(r)] for r in meas], dtype=np.int64)
     X, XC, Y, U, CMD, APP, REC, f, x_end, xc_end = _loop(
-        n, matrix(np.hstack([Ap, Bp, Bw])), matrix(np.hstack([Cm, np.zeros((ny, m)), Dw])), meas, w,
+        n, matrix(np.hstack([Ap, Bp, Bw])), matrix(np.hstack([Cm, np.zeros((ny, m)), Dw]), y_rows), meas_y, w,
         _rows(wx, n, nx, "wx", True), wx is not None,
-        _rows(wy, n, ny, "wy"),
+        _rows(wy, n, ny, "wy"), ycol,
         np.ones(ny) if wy_scale is None else np.broadcast_to(np.asarray(wy_scale, dtype=float), (ny,)).copy(),
         matrix(np.hstack([Ac, Bcu, Bcy])), matrix(Cc), _rows(wc, n, nc, "wc", True), wc is not None,
         _rows(wu, n, m, "wu", True), wu is not None, matrix(np.block([[Pf, Gf], [Cf, Df]])), filt is not None,
         ramp, lo, hi, rate, has_rate, a0, feedback == "applied", x0, xc0, f0, states, matrix(R),
         np.empty((n + 1, nx) if states else (0, nx)), np.empty((n + 1, nc) if states else (0, nc)),
-        _y_out(y_out, n, ny), np.empty((n, m)), np.empty((n, m)), np.empty((n, m)), np.empty((n, R.shape[0])))
+        _y_out(y_out, n, ycol.size), np.empty((n, m)), np.empty((n, m)), np.empty((n, m)), np.empty((n, R.shape[0])))
     return {"x": X if states else None, "xc": XC if states else None, "x_end": x_end, "xc_end": xc_end,
             "y": Y, "u": U, "cmd": CMD, "applied": APP, "rec": None if record is None else REC, "f": f}
 

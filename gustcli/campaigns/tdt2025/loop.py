@@ -127,7 +127,7 @@ def ramp_profile(t, engage_s, ramp_s):
     return np.clip((t - engage_s) / ramp_s, 0.0, 1.0)
 
 
-def run_feedback(rig, ctrl, n_steps, ramp, ext=None, record=None):
+def run_feedback(rig, ctrl, n_steps, ramp, ext=None, record=None, outputs=None):
     """Step the rig with a sensor-feedback controller.
 
     Parameters
@@ -142,11 +142,15 @@ def run_feedback(rig, ctrl, n_steps, ramp, ext=None, record=None):
         External signals (sniffer gust estimate) per sample.
     record : ndarray, shape (r, nc), optional
         Controller-state combinations recorded every sample.
+    outputs : sequence of str, optional
+        Rig outputs returned in ``y``, in this order (default all ``output_names``); on a
+        RigSimulator only these and the measured ones are formed in the loop (the same values
+        bit for bit as forming all).
 
     Returns
     -------
     dict
-        ``y`` (N, p) noisy rig outputs, ``u`` (N, m) ramped controller output,
+        ``y`` (N, p) noisy rig outputs ((N, len(outputs)) with ``outputs``), ``u`` (N, m) ramped controller output,
         ``cmd`` (N, m) command sent to the rig (before clipping), ``rec`` (N, r).
 
     Notes
@@ -159,12 +163,24 @@ def run_feedback(rig, ctrl, n_steps, ramp, ext=None, record=None):
     :func:`_run_feedback_generic`.
     """
     if _fast_rig(rig) and _rig_meas_index(rig, ctrl) is not None:
-        return _run_feedback_rig(rig, ctrl, n_steps, ramp, ext, record)
-    return _run_feedback_generic(rig, ctrl, n_steps, ramp, ext, record)
+        return _run_feedback_rig(rig, ctrl, n_steps, ramp, ext, record, outputs)
+    return _run_feedback_generic(rig, ctrl, n_steps, ramp, ext, record, outputs)
 
 
-def _run_feedback_generic(rig, ctrl, n_steps, ramp, ext=None, record=None):
+def _output_index(rig, outputs):
+    """Indices of ``outputs`` among the rig's ``output_names`` (None: all)."""
+    if outputs is None:
+        return None
+    names = list(rig.output_names)
+    missing = [s for s in outputs if s not in names]
+    if missing:
+        raise ValueError(f"outputs {missing} are not rig outputs ({names})")
+    return np.array([names.index(s) for s in outputs], dtype=int)
+
+
+def _run_feedback_generic(rig, ctrl, n_steps, ramp, ext=None, record=None, outputs=None):
     """:func:`run_feedback` through the rig's ``measure()`` / ``step()`` (any RigSimulator-like)."""
+    oidx = _output_index(rig, outputs)
     names = list(rig.output_names)
     midx = np.array([names.index(s) for s in ctrl.meas], dtype=int)
     ns = ctrl.B_s.shape[1]
@@ -197,7 +213,7 @@ def _run_feedback_generic(rig, ctrl, n_steps, ramp, ext=None, record=None):
             cmd = u
         CMD[k] = cmd
         rig.step(cmd)
-    return {"y": Y, "u": U, "cmd": CMD, "rec": REC}
+    return {"y": Y if oidx is None else Y[:, oidx], "u": U, "cmd": CMD, "rec": REC}
 
 
 # ---------------------------------------------------------------------------------
@@ -388,16 +404,18 @@ def _open_loop_rig(rig, n):
     return out["y"]
 
 
-def _run_feedback_rig(rig, ctrl, n_steps, ramp, ext=None, record=None):
+def _run_feedback_rig(rig, ctrl, n_steps, ramp, ext=None, record=None, outputs=None):
     """:func:`run_feedback` on a RigSimulator: the same loop in the compiled kernel (:mod:`gustcli.sim.kernel`).
 
     All ``measure()`` columns are formed in the kernel (``C z + Dg g`` plus the precomputed vane and
-    noise terms); the controller reads the measured rows; the states are not recorded (``record``
-    rows are formed in the kernel).
+    noise terms; with ``outputs``, those and the measured ones only); the controller reads the measured
+    rows; the states are not recorded (``record`` rows are formed in the kernel).
     """
     from gustcli.sim.kernel import closed_loop
 
     midx = _rig_meas_index(rig, ctrl)
+    oidx = _output_index(rig, outputs)
+    rows = None if oidx is None else np.union1d(oidx, midx)  # formed rows, increasing
     n = n_steps
     ns = ctrl.B_s.shape[1]
     ext = np.zeros((n, ns)) if ext is None else np.ascontiguousarray(ext[:n], dtype=float)
@@ -410,12 +428,13 @@ def _run_feedback_rig(rig, ctrl, n_steps, ramp, ext=None, record=None):
                       lo=rig._lo, hi=rig._hi, ramp=np.asarray(ramp, dtype=float)[:n], filt=ctrl.filt,
                       feedback="output", w=G, wy=E, wy_scale=rig._sigma, wc=_gemv_rows(ctrl.B_s, ext) if ns else None,
                       wu=_gemv_rows(ctrl.D_s, ext) if ns else None, x0=rig.z, meas=midx, states=False,
-                      record=record)  # E may be the memo's noise record: the outputs go to a new array
+                      record=record, y_rows=rows)  # E may be the memo's noise record: outputs in a new array
     rig.z = out["x_end"]
     rig.k += n
     if n:
         rig._u_last = out["applied"][n - 1].copy()
-    return {"y": out["y"], "u": out["u"], "cmd": out["cmd"], "rec": out["rec"]}
+    y = out["y"] if rows is None else out["y"][:, np.searchsorted(rows, oidx)]
+    return {"y": y, "u": out["u"], "cmd": out["cmd"], "rec": out["rec"]}
 
 
 def filter_signal(ctrl, s):
@@ -556,7 +575,8 @@ def _open_loop_memo(rig, n_steps, vectorised):
     return Y
 
 
-def run_gla_case(rig, ctrl, n_steps, engage_s, ramp_s, external=None, feedforward=False, record=None):
+def run_gla_case(rig, ctrl, n_steps, engage_s, ramp_s, external=None, feedforward=False, record=None,
+                 outputs=None):
     """One GLA run: open-loop reference pass, then the run with the controller engaged.
 
     Both passes start from the rig's reset state with the same noise stream, so
@@ -579,11 +599,13 @@ def run_gla_case(rig, ctrl, n_steps, engage_s, ramp_s, external=None, feedforwar
         The controller reads no sensor (Boeing): vectorised rig simulation.
     record : ndarray, shape (r, nc), optional
         Rows of controller-state combinations to record (e.g. the gust estimate).
+    outputs : sequence of str, optional
+        Rig outputs of the closed-loop record ``y_cl``, in this order (default all; :func:`run_feedback`).
 
     Returns
     -------
     dict
-        ``t`` (N,), ``y_ol``, ``y_cl`` (N, p), ``cmd`` (N, m) command before
+        ``t`` (N,), ``y_ol`` (N, p), ``y_cl`` (N, p or len(outputs)), ``cmd`` (N, m) command before
         clipping, ``ramp`` (N,), ``ext`` (N, ns), ``rec`` (N, r).
 
     Notes
@@ -602,8 +624,8 @@ def run_gla_case(rig, ctrl, n_steps, engage_s, ramp_s, external=None, feedforwar
     rec = None
     if feedforward:
         run, cmd = run_feedforward(rig, ctrl, ext, ramp)
-        Y_cl = np.column_stack([run.signals[nm] for nm in rig.output_names])
+        Y_cl = np.column_stack([run.signals[nm] for nm in (rig.output_names if outputs is None else outputs)])
     else:
-        out = run_feedback(rig, ctrl, n_steps, ramp, ext, record=record)
+        out = run_feedback(rig, ctrl, n_steps, ramp, ext, record=record, outputs=outputs)
         Y_cl, cmd, rec = out["y"], out["cmd"], out.get("rec")
     return {"t": t, "y_ol": Y_ol, "y_cl": Y_cl, "cmd": cmd, "ramp": ramp, "ext": ext, "rec": rec}

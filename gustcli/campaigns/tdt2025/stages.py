@@ -428,6 +428,10 @@ def shortest_advance(lead_s, freq_hz):
     return float((lead_s + 0.5 * T) % T - 0.5 * T)
 
 
+#: Rig outputs of the closed-loop record a run scores (RMS reductions, time histories): only these are formed.
+FLY_OUTPUTS = ("SG01", "LASER")
+
+
 def _fly(params, controller, sniffer, spec=None, delay_error_s=0.0):
     """One closed-loop run (see :func:`simulate`); ``spec`` replaces the rig truth (sensitivity, mechanism
     tests), ``delay_error_s`` is added to the design's convective-delay estimate.
@@ -458,22 +462,24 @@ def _fly(params, controller, sniffer, spec=None, delay_error_s=0.0):
         n_x = ctrl.B_u.shape[0] - (3 if design == "HAM" else 0) - 2
         record = np.zeros((1, ctrl_d.A.shape[0]))
         record[0, n_x] = 1.0
+    # the closed-loop record holds the two outputs scored (FLY_OUTPUTS order), the open-loop one all
     out = run_gla_case(R, ctrl_d, n, float(params["engage_s"]), float(params["ramp_s"]), external=ext,
-                       feedforward=design in ("1A", "1B", "2A", "2B"), record=record)
+                       feedforward=design in ("1A", "1B", "2A", "2B"), record=record, outputs=FLY_OUTPUTS)
     t = out["t"]
     w = t >= float(params["window_start_s"])
     eng = t >= float(params["engage_s"])
     i_sg, i_las = names.index("SG01"), names.index("LASER")
+    c_sg, c_las = FLY_OUTPUTS.index("SG01"), FLY_OUTPUTS.index("LASER")
     cmd = np.clip(out["cmd"], -10.0, 10.0)
     rate = np.abs(np.diff(cmd[eng], axis=0)) / dt
     label = case_label(design, f, scheme)
     vals = {
         "sg01_rms_reduction_pct": (rms_reduction_pct(rms(out["y_ol"][w, i_sg], remove_mean=True),
-                                                     rms(out["y_cl"][w, i_sg], remove_mean=True)), "%"),
+                                                     rms(out["y_cl"][w, c_sg], remove_mean=True)), "%"),
         "laser_rms_reduction_pct": (rms_reduction_pct(rms(out["y_ol"][w, i_las], remove_mean=True),
-                                                      rms(out["y_cl"][w, i_las], remove_mean=True)), "%"),
+                                                      rms(out["y_cl"][w, c_las], remove_mean=True)), "%"),
         "sg01_rms_open_loop": (rms(out["y_ol"][w, i_sg], remove_mean=True), "microstrain"),
-        "sg01_rms_closed_loop": (rms(out["y_cl"][w, i_sg], remove_mean=True), "microstrain"),
+        "sg01_rms_closed_loop": (rms(out["y_cl"][w, c_sg], remove_mean=True), "microstrain"),
         "peak_aileron_deg": (peak(cmd[eng].ravel()), "deg"),
         "peak_aileron_rate_dps": (float(rate.max()) if rate.size else 0.0, "deg/s"),
         "limit_hit": (float(np.any(np.abs(out["cmd"][eng]) >= 10.0)), "1"),
@@ -487,8 +493,8 @@ def _fly(params, controller, sniffer, spec=None, delay_error_s=0.0):
     # decimated time history for the figures (every `decimate` samples)
     q = int(params.get("decimate", 10))
     th_true = rig.vane_signal(t - R.t_model, f, R.amp_deg, phase)[0]
-    ts = {"t": t[::q], "SG01_ol": out["y_ol"][::q, i_sg], "SG01_cl": out["y_cl"][::q, i_sg],
-          "LASER_ol": out["y_ol"][::q, i_las], "LASER_cl": out["y_cl"][::q, i_las], "ramp": out["ramp"][::q],
+    ts = {"t": t[::q], "SG01_ol": out["y_ol"][::q, i_sg], "SG01_cl": out["y_cl"][::q, c_sg],
+          "LASER_ol": out["y_ol"][::q, i_las], "LASER_cl": out["y_cl"][::q, c_las], "ramp": out["ramp"][::q],
           "gust_true": th_true[::q]}
     for j, s in enumerate(rig.SURFACES):
         ts[f"cmd_{s}"] = cmd[::q, j]

@@ -143,3 +143,35 @@ def test_gust_columns_match_the_rig_gust():
     assert _close(G[:, :4], r._gust(t + 0.5 * r.dt), rtol=1e-12)
     assert _close(G[:, 4:8], r._gust(t), rtol=1e-12)
     assert _close(G[:, 8], vane, rtol=1e-12)
+
+
+def test_outputs_formed_in_the_loop_are_the_full_run_bit_for_bit():
+    """run_feedback / run_gla_case with ``outputs`` (what the campaign's runs ask for) give those columns of the
+    run forming all outputs, bit for bit, in the order asked; the generic loop selects the same columns."""
+    rng = np.random.default_rng(6)
+    ctrl = _controller(rng, ns=2)
+    n = 1500
+    ramp = loop.ramp_profile(1e-3 * np.arange(n), 0.2, 0.3)
+    ext = 5.0 * rng.standard_normal((n, 2))
+    outs = ("LASER", "SG01", "SNIFFER")
+    runs = []
+    for o in (None, outs):
+        r = rig_mod.RigSimulator(freq_hz=1.0, seed=11, phase_rad=0.4)
+        runs.append((loop.run_feedback(r, ctrl, n, ramp, ext, outputs=o), r.z.copy()))
+    (a, za), (b, zb) = runs
+    cols = [list(r.output_names).index(s) for s in outs]
+    assert b["y"].shape == (n, 3) and np.array_equal(b["y"].view(np.int64), a["y"][:, cols].view(np.int64))
+    for key in ("u", "cmd"):
+        assert np.array_equal(b[key].view(np.int64), a[key].view(np.int64)), key
+    assert np.array_equal(zb, za)
+    g = loop._run_feedback_generic(rig_mod.RigSimulator(freq_hz=1.0, seed=11, phase_rad=0.4), ctrl, 50, ramp, ext,
+                                   outputs=outs)
+    assert g["y"].shape == (50, 3) and _close(g["y"], a["y"][:50, cols])
+    loop.clear_open_loop_memo()
+    r = rig_mod.RigSimulator(freq_hz=1.0, seed=11, phase_rad=0.4)
+    full = loop.run_gla_case(r, ctrl, n, 0.2, 0.3)
+    part = loop.run_gla_case(r, ctrl, n, 0.2, 0.3, outputs=outs)
+    assert np.array_equal(part["y_cl"], full["y_cl"][:, cols]) and np.array_equal(part["y_ol"], full["y_ol"])
+    with pytest.raises(ValueError, match="not rig outputs"):
+        loop.run_feedback(r, ctrl, 10, ramp, ext, outputs=("SG99",))
+    loop.clear_open_loop_memo()

@@ -239,3 +239,61 @@ def test_matrix_form_multiplies_exactly_as_stored():
     for _ in range(3):
         v = rng.standard_normal(45)
         np.testing.assert_allclose(mv(F, v), M @ v, rtol=1e-13, atol=1e-13 * np.abs(M).sum())
+
+
+def _bits(a):
+    a = np.ascontiguousarray(a)
+    return a.shape, a.tobytes()
+
+
+def test_row_selected_form_sums_every_row_as_the_full_form():
+    """matrix(M, rows) v is (matrix(M) v)[rows] bit for bit: bands, diagonals and sparse rows all cut; the
+    form of M[rows] built afresh groups the entries otherwise (so it is not what the selection returns)."""
+    from numba import njit
+
+    @njit
+    def mv(M, v):
+        out = np.empty(M[0].size - 1)
+        kernel._mvt(M, v, out)
+        return out
+
+    rng = np.random.default_rng(9)
+    M = np.zeros((40, 45))
+    M[:30, 30:42] = rng.standard_normal((30, 12))          # band
+    i = np.arange(30)
+    M[i, i] = rng.standard_normal(30)                       # diagonals
+    M[i[:-6], i[:-6] + 6] = rng.standard_normal(24)
+    M[rng.integers(0, 40, 25), rng.integers(0, 45, 25)] = rng.standard_normal(25)  # scattered
+    F = kernel.matrix(M)
+    assert F[3].size >= 2 and F[8].size >= 2 and F[2].size > 0
+    rows = np.array([0, 3, 4, 17, 29, 33, 39])
+    S = kernel.matrix(M, rows)
+    for _ in range(5):
+        v = rng.standard_normal(45) * 10.0 ** rng.uniform(-3, 3, 45)
+        assert _bits(mv(S, v)) == _bits(mv(F, v)[rows])
+    assert kernel.matrix(M, rows) is S                        # cached
+    with pytest.raises(ValueError, match="increasing"):
+        kernel.matrix(M, [3, 1])
+
+
+def test_loop_forming_some_outputs_equals_forming_all_bit_for_bit():
+    """closed_loop with y_rows: the formed columns, commands and final states are the full run's, bit for bit."""
+    rng = np.random.default_rng(23)
+    (Ap, Bp, _), (Ac, Bcu, Bcy, Cc), filt = _system(rng, nx=10, nc=4, m=2, q=3)
+    ny, nw, n = 8, 3, 2000
+    C = rng.standard_normal((ny, 10))
+    C[rng.random((ny, 10)) > 0.7] = 0.0
+    meas = np.array([6, 1, 4])
+    Bw, Dw = rng.standard_normal((10, nw)), rng.standard_normal((ny, nw))
+    kw = dict(lo=-0.8, hi=0.8, ramp=np.clip(np.arange(n) / 300.0, 0.0, 1.0), filt=filt,
+              w=rng.standard_normal((n, nw)), wy=rng.standard_normal((n, ny)), wy_scale=rng.uniform(0.1, 2.0, ny),
+              x0=rng.standard_normal(10), meas=meas, states=False)
+    full = kernel.closed_loop(n, (Ap, Bp, C, Bw, Dw), (Ac, Bcu, Bcy, Cc), **kw)
+    rows = np.array([1, 2, 4, 6])
+    part = kernel.closed_loop(n, (Ap, Bp, C, Bw, Dw), (Ac, Bcu, Bcy, Cc), y_rows=rows, **kw)
+    assert np.any(np.abs(full["applied"]) == 0.8)  # the limits are active
+    assert _bits(part["y"]) == _bits(full["y"][:, rows])
+    for key in ("u", "cmd", "applied", "x_end", "xc_end"):
+        assert _bits(part[key]) == _bits(full[key]), key
+    with pytest.raises(ValueError, match="measured rows"):
+        kernel.closed_loop(n, (Ap, Bp, C, Bw, Dw), (Ac, Bcu, Bcy, Cc), y_rows=[1, 2, 4], **kw)
