@@ -127,7 +127,7 @@ def ramp_profile(t, engage_s, ramp_s):
     return np.clip((t - engage_s) / ramp_s, 0.0, 1.0)
 
 
-def run_feedback(rig, ctrl, n_steps, ramp, ext=None, record=None):
+def run_feedback(rig, ctrl, n_steps, ramp, ext=None, record=None, outputs=None):
     """Step the rig with a sensor-feedback controller.
 
     Parameters
@@ -142,11 +142,15 @@ def run_feedback(rig, ctrl, n_steps, ramp, ext=None, record=None):
         External signals (sniffer gust estimate) per sample.
     record : ndarray, shape (r, nc), optional
         Controller-state combinations recorded every sample.
+    outputs : sequence of str, optional
+        Rig outputs returned in ``y``, in this order (default all ``output_names``); on a
+        RigSimulator only these and the measured ones are formed in the loop (the same values
+        bit for bit as forming all).
 
     Returns
     -------
     dict
-        ``y`` (N, p) noisy rig outputs, ``u`` (N, m) ramped controller output,
+        ``y`` (N, p) noisy rig outputs ((N, len(outputs)) with ``outputs``), ``u`` (N, m) ramped controller output,
         ``cmd`` (N, m) command sent to the rig (before clipping), ``rec`` (N, r).
 
     Notes
@@ -159,12 +163,24 @@ def run_feedback(rig, ctrl, n_steps, ramp, ext=None, record=None):
     :func:`_run_feedback_generic`.
     """
     if _fast_rig(rig) and _rig_meas_index(rig, ctrl) is not None:
-        return _run_feedback_rig(rig, ctrl, n_steps, ramp, ext, record)
-    return _run_feedback_generic(rig, ctrl, n_steps, ramp, ext, record)
+        return _run_feedback_rig(rig, ctrl, n_steps, ramp, ext, record, outputs)
+    return _run_feedback_generic(rig, ctrl, n_steps, ramp, ext, record, outputs)
 
 
-def _run_feedback_generic(rig, ctrl, n_steps, ramp, ext=None, record=None):
+def _output_index(rig, outputs):
+    """Indices of ``outputs`` among the rig's ``output_names`` (None: all)."""
+    if outputs is None:
+        return None
+    names = list(rig.output_names)
+    missing = [s for s in outputs if s not in names]
+    if missing:
+        raise ValueError(f"outputs {missing} are not rig outputs ({names})")
+    return np.array([names.index(s) for s in outputs], dtype=int)
+
+
+def _run_feedback_generic(rig, ctrl, n_steps, ramp, ext=None, record=None, outputs=None):
     """:func:`run_feedback` through the rig's ``measure()`` / ``step()`` (any RigSimulator-like)."""
+    oidx = _output_index(rig, outputs)
     names = list(rig.output_names)
     midx = np.array([names.index(s) for s in ctrl.meas], dtype=int)
     ns = ctrl.B_s.shape[1]
@@ -197,7 +213,7 @@ def _run_feedback_generic(rig, ctrl, n_steps, ramp, ext=None, record=None):
             cmd = u
         CMD[k] = cmd
         rig.step(cmd)
-    return {"y": Y, "u": U, "cmd": CMD, "rec": REC}
+    return {"y": Y if oidx is None else Y[:, oidx], "u": U, "cmd": CMD, "rec": REC}
 
 
 # ---------------------------------------------------------------------------------
@@ -227,13 +243,14 @@ def _gemv_rows(M, X):
     return np.asarray(X, dtype=float) @ np.asarray(M, dtype=float).T
 
 
-#: Noise blocks of this process, keyed by the whole noise-stream state they were drawn from
-#: (:func:`_noise_key`); oldest first, at most :data:`_NOISE_MEMO_MAX` (30 s at 1 kHz: about 5 MB each).
-_NOISE_MEMO = {}
-_NOISE_MEMO_MAX = 8
+#: Noise blocks of this process for any stream position (mid-block too, e.g. rigs that :func:`_record_noise`
+#: does not key), keyed by the whole noise-stream state they were drawn from
+#: (:func:`_stream_key`); oldest first, at most :data:`_STREAM_MEMO_MAX` (30 s at 1 kHz: about 5 MB each).
+_STREAM_MEMO = {}
+_STREAM_MEMO_MAX = 8
 
 
-def _noise_key(rig, n):
+def _stream_key(rig, n):
     """Everything ``_rig_noise_uncached(rig, n)`` reads: both generators' states, the buffered block, the
     turbulence filter and its state, the sniffer's sigma and column, the row width and ``n``.
 
@@ -252,7 +269,7 @@ def _noise_key(rig, n):
             buf.shape, hashlib.sha256(buf.tobytes()).hexdigest())
 
 
-def _noise_state(rig):
+def _stream_state(rig):
     """The rig's noise-stream state after a draw (restored on a memo hit)."""
     return (rig._rng.bit_generator.state, rig._turb_rng.bit_generator.state, rig._turb_x,
             rig._noise_buf.copy(), rig._noise_i)
@@ -265,14 +282,14 @@ def _rig_noise(rig, n):
     schemes, sensitivity steps that leave the noise alone), start from the same reset stream: the draws are
     the same bit for bit, so they are taken once and the stream is left where the draw would have left it.
     """
-    key = _noise_key(rig, n)
-    if key not in _NOISE_MEMO:
-        while len(_NOISE_MEMO) >= _NOISE_MEMO_MAX:
-            _NOISE_MEMO.pop(next(iter(_NOISE_MEMO)))
+    key = _stream_key(rig, n)
+    if key not in _STREAM_MEMO:
+        while len(_STREAM_MEMO) >= _STREAM_MEMO_MAX:
+            _STREAM_MEMO.pop(next(iter(_STREAM_MEMO)))
         E = _rig_noise_uncached(rig, n)
-        _NOISE_MEMO[key] = (E.copy(), _noise_state(rig))
+        _STREAM_MEMO[key] = (E.copy(), _stream_state(rig))
         return E
-    E, (rs, ts, tx, buf, i) = _NOISE_MEMO[key]
+    E, (rs, ts, tx, buf, i) = _STREAM_MEMO[key]
     rig._rng.bit_generator.state = rs
     rig._turb_rng.bit_generator.state = ts
     rig._turb_x, rig._noise_buf, rig._noise_i = tx, buf.copy(), i
@@ -312,6 +329,66 @@ def _rig_noise_uncached(rig, n):
 #: Rows per noise block of ``RigSimulator._noise`` (its refill size).
 _NOISE_BLOCK = 4096
 
+#: Noise records of this process (:func:`_record_noise`), keyed by everything that determines them
+#: (:func:`_noise_key`); oldest first, at most :data:`_NOISE_MEMO_MAX` (a 30 s record at 1 kHz is 6.5 MB).
+_NOISE_MEMO = {}
+_NOISE_MEMO_MAX = 8
+
+
+def _noise_key(rig, n):
+    """What fixes the next ``n`` rows of a RigSimulator's noise stream, or None (block buffer not used up).
+
+    With the buffer used up (as after ``reset()``), the rows :func:`_rig_noise` returns are a function of the
+    two generators' states (white noise, sniffer turbulence), the turbulence's last value and the rig's noise
+    constants (sigmas and turbulence filter: from the spec, the condition and ``dt``).
+    """
+    if rig._noise_i < rig._noise_buf.shape[0]:
+        return None
+    return (repr(rig.spec), repr(rig.cond), float(rig.dt), len(rig.output_names), repr(rig._rng.bit_generator.state),
+            repr(rig._turb_rng.bit_generator.state), float(rig._turb_x), int(n))
+
+
+def _noise_state(rig):
+    """The rig's noise-stream position: generator states, turbulence value, block buffer and its index."""
+    return (rig._rng.bit_generator.state, rig._turb_rng.bit_generator.state, rig._turb_x, rig._noise_buf,
+            rig._noise_i)
+
+
+def _set_noise_state(rig, state):
+    """Put the rig's noise stream at ``state`` (:func:`_noise_state`)."""
+    rig._rng.bit_generator.state, rig._turb_rng.bit_generator.state, rig._turb_x, rig._noise_buf, \
+        rig._noise_i = state
+
+
+def clear_noise_memo():
+    """Forget the memoised noise records and blocks (benchmarks that time the draw)."""
+    _NOISE_MEMO.clear()
+    _STREAM_MEMO.clear()
+
+
+def _record_noise(rig, n):
+    """:func:`_rig_noise` drawn once per process for equal streams: the array is shared, read it only.
+
+    Both passes of a GLA run (open-loop reference, closed loop) start from ``reset()`` with the same seed, and
+    every row of a frequency flies the same rig, so they all read the same noise record: it is drawn the first
+    time and later calls get the same array (the same values bit for bit) with the rig's stream left exactly
+    where drawing would leave it (generator states, turbulence, partly used block).  The kernel only reads it
+    (``y_out`` is a new array).
+    """
+    key = _noise_key(rig, n) if _fast_rig(rig) else None
+    if key is None:
+        return _rig_noise(rig, n)
+    hit = _NOISE_MEMO.get(key)
+    if hit is not None:
+        _set_noise_state(rig, hit[1])
+        return hit[0]
+    E = _rig_noise_uncached(rig, n)  # not also kept by _rig_noise's memo
+    rig._noise_buf.flags.writeable = False  # shared with the memo's end state (the rig only reads it)
+    while len(_NOISE_MEMO) >= _NOISE_MEMO_MAX:
+        _NOISE_MEMO.pop(next(iter(_NOISE_MEMO)))
+    _NOISE_MEMO[key] = (E, _noise_state(rig))
+    return E
+
 
 def _rig_inputs(rig, n):
     """State-independent terms of ``n`` samples of ``RigSimulator.measure()``/``step()`` from ``rig.k``.
@@ -320,7 +397,7 @@ def _rig_inputs(rig, n):
     of the output feedthrough (``RigSimulator._gust``: vane angle, rate, acceleration at the
     model, angle at the sniffer) and the vane angle at ``t_k``; ``E`` (n, p) the unit noise rows
     (zeros when the rig is noise-free) drawn from the rig's own stream, which is advanced by ``n``
-    samples (scaled by ``rig._sigma`` in the kernel).
+    samples (scaled by ``rig._sigma`` in the kernel); ``E`` may be shared (:func:`_record_noise`): read only.
 
     All columns are sinusoids of one phase ``pm = w (t_k - t_model) + theta_0`` shifted by
     constants, so ``G = [sin pm, cos pm] K`` with a (2, 9) matrix ``K`` of angle-addition
@@ -328,7 +405,7 @@ def _rig_inputs(rig, n):
     round-off, about 1e-15 of the amplitude).
     """
     p = len(rig.output_names)
-    E = _rig_noise(rig, n) if rig.noise else np.zeros((n, p))
+    E = _record_noise(rig, n) if rig.noise else np.zeros((n, p))
     if not rig.freq_hz:
         return np.zeros((n, 9)), E
     w = 2.0 * math.pi * rig.freq_hz
@@ -374,23 +451,25 @@ def _open_loop_rig(rig, n):
     z0 = np.zeros((0, 0))
     out = closed_loop(n, _rig_plant(rig), (z0, np.zeros((0, 3)), z0, np.zeros((3, 0))),
                       lo=rig._lo, hi=rig._hi, w=G, wy=E, wy_scale=rig._sigma, meas=np.zeros(0, dtype=int),
-                      x0=rig.z, states=False, y_out=E)
+                      x0=rig.z, states=False)
     rig.z = out["x_end"]
     rig.k += n
     rig._u_last = np.clip(np.zeros(3), rig._lo, rig._hi)
     return out["y"]
 
 
-def _run_feedback_rig(rig, ctrl, n_steps, ramp, ext=None, record=None):
+def _run_feedback_rig(rig, ctrl, n_steps, ramp, ext=None, record=None, outputs=None):
     """:func:`run_feedback` on a RigSimulator: the same loop in the compiled kernel (:mod:`gustcli.sim.kernel`).
 
     All ``measure()`` columns are formed in the kernel (``C z + Dg g`` plus the precomputed vane and
-    noise terms); the controller reads the measured rows; the states are not recorded (``record``
-    rows are formed in the kernel).
+    noise terms; with ``outputs``, those and the measured ones only); the controller reads the measured
+    rows; the states are not recorded (``record`` rows are formed in the kernel).
     """
     from gustcli.sim.kernel import closed_loop
 
     midx = _rig_meas_index(rig, ctrl)
+    oidx = _output_index(rig, outputs)
+    rows = None if oidx is None else np.union1d(oidx, midx)  # formed rows, increasing
     n = n_steps
     ns = ctrl.B_s.shape[1]
     ext = np.zeros((n, ns)) if ext is None else np.ascontiguousarray(ext[:n], dtype=float)
@@ -403,12 +482,13 @@ def _run_feedback_rig(rig, ctrl, n_steps, ramp, ext=None, record=None):
                       lo=rig._lo, hi=rig._hi, ramp=np.asarray(ramp, dtype=float)[:n], filt=ctrl.filt,
                       feedback="output", w=G, wy=E, wy_scale=rig._sigma, wc=_gemv_rows(ctrl.B_s, ext) if ns else None,
                       wu=_gemv_rows(ctrl.D_s, ext) if ns else None, x0=rig.z, meas=midx, states=False,
-                      record=record, y_out=E)  # the outputs overwrite the noise rows (read first)
+                      record=record, y_rows=rows)  # E may be the memo's noise record: outputs in a new array
     rig.z = out["x_end"]
     rig.k += n
     if n:
         rig._u_last = out["applied"][n - 1].copy()
-    return {"y": out["y"], "u": out["u"], "cmd": out["cmd"], "rec": out["rec"]}
+    y = out["y"] if rows is None else out["y"][:, np.searchsorted(rows, oidx)]
+    return {"y": y, "u": out["u"], "cmd": out["cmd"], "rec": out["rec"]}
 
 
 def filter_signal(ctrl, s):
@@ -549,7 +629,8 @@ def _open_loop_memo(rig, n_steps, vectorised):
     return Y
 
 
-def run_gla_case(rig, ctrl, n_steps, engage_s, ramp_s, external=None, feedforward=False, record=None):
+def run_gla_case(rig, ctrl, n_steps, engage_s, ramp_s, external=None, feedforward=False, record=None,
+                 outputs=None):
     """One GLA run: open-loop reference pass, then the run with the controller engaged.
 
     Both passes start from the rig's reset state with the same noise stream, so
@@ -572,17 +653,21 @@ def run_gla_case(rig, ctrl, n_steps, engage_s, ramp_s, external=None, feedforwar
         The controller reads no sensor (Boeing): vectorised rig simulation.
     record : ndarray, shape (r, nc), optional
         Rows of controller-state combinations to record (e.g. the gust estimate).
+    outputs : sequence of str, optional
+        Rig outputs of the closed-loop record ``y_cl``, in this order (default all; :func:`run_feedback`).
 
     Returns
     -------
     dict
-        ``t`` (N,), ``y_ol``, ``y_cl`` (N, p), ``cmd`` (N, m) command before
+        ``t`` (N,), ``y_ol`` (N, p), ``y_cl`` (N, p or len(outputs)), ``cmd`` (N, m) command before
         clipping, ``ramp`` (N,), ``ext`` (N, ns), ``rec`` (N, r).
 
     Notes
     -----
     The open-loop pass of a ``RigSimulator`` is memoised per process (:func:`_open_loop_memo`): rows that
-    differ only in the controller share it, bit for bit.
+    differ only in the controller share it, bit for bit.  The noise record is drawn once for both passes (and
+    every row flying the same rig, :func:`_record_noise`): the closed-loop pass reads the rows the open-loop
+    pass drew.
     """
     dt = rig.dt
     t = dt * np.arange(n_steps)
@@ -593,8 +678,8 @@ def run_gla_case(rig, ctrl, n_steps, engage_s, ramp_s, external=None, feedforwar
     rec = None
     if feedforward:
         run, cmd = run_feedforward(rig, ctrl, ext, ramp)
-        Y_cl = np.column_stack([run.signals[nm] for nm in rig.output_names])
+        Y_cl = np.column_stack([run.signals[nm] for nm in (rig.output_names if outputs is None else outputs)])
     else:
-        out = run_feedback(rig, ctrl, n_steps, ramp, ext, record=record)
+        out = run_feedback(rig, ctrl, n_steps, ramp, ext, record=record, outputs=outputs)
         Y_cl, cmd, rec = out["y"], out["cmd"], out.get("rec")
     return {"t": t, "y_ol": Y_ol, "y_cl": Y_cl, "cmd": cmd, "ramp": ramp, "ext": ext, "rec": rec}
