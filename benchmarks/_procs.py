@@ -1,5 +1,7 @@
 """Whole-process timing shared by the benchmarks: fresh interpreters, round robin, best of N."""
 
+import ctypes
+import os
 import resource
 import subprocess
 import sys
@@ -8,11 +10,35 @@ import time
 __all__ = ["run_child", "timed", "best_of"]
 
 
+_PR_SET_CHILD_SUBREAPER = 36
+
+
+def _reap_tree():
+    """Become the child subreaper (Linux) once, so a forkserver and its pool workers, orphaned when the command
+    exits, are re-parented here and their CPU reaches ``RUSAGE_CHILDREN`` (as ``tree_time.py``)."""
+    if not getattr(_reap_tree, "done", False):
+        _reap_tree.done = True
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0)
+        except (OSError, AttributeError):  # not Linux: only waited-for children are counted
+            pass
+
+
+def _wait_orphans():
+    while True:
+        try:
+            os.wait()
+        except ChildProcessError:
+            return
+
+
 def run_child(args, *, cwd=None, env=None):
-    """Run one process; return (wall [s], CPU of the child [s] (user + system), exit code, stderr)."""
+    """Run one process; return (wall [s], CPU of it and all its descendants [s] (user + system), exit code, stderr)."""
+    _reap_tree()
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     r = subprocess.run(args, capture_output=True, text=True, cwd=cwd, env=env)
+    _wait_orphans()
     wall = time.perf_counter() - t0
     r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     return wall, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime), r.returncode, r.stderr
