@@ -243,60 +243,7 @@ def _gemv_rows(M, X):
     return np.asarray(X, dtype=float) @ np.asarray(M, dtype=float).T
 
 
-#: Noise blocks of this process for any stream position (mid-block too, e.g. rigs that :func:`_record_noise`
-#: does not key), keyed by the whole noise-stream state they were drawn from
-#: (:func:`_stream_key`); oldest first, at most :data:`_STREAM_MEMO_MAX` (30 s at 1 kHz: about 5 MB each).
-_STREAM_MEMO = {}
-_STREAM_MEMO_MAX = 8
-
-
-def _stream_key(rig, n):
-    """Everything ``_rig_noise_uncached(rig, n)`` reads: both generators' states, the buffered block, the
-    turbulence filter and its state, the sniffer's sigma and column, the row width and ``n``.
-
-    ``repr`` of a ``bit_generator.state`` dict is exact (Python ints); the buffered block is hashed.
-    """
-    import hashlib
-
-    from gustcli.campaigns.tdt2025.rig import SNIFFER
-
-    buf = np.ascontiguousarray(rig._noise_buf[rig._noise_i:], dtype=float)
-    tb = rig._turb
-    isn = rig.output_names.index(SNIFFER) if tb["sigma_deg"] else -1
-    return (repr(rig._rng.bit_generator.state), repr(rig._turb_rng.bit_generator.state), float(rig._turb_x),
-            repr(sorted((k, float(v)) for k, v in tb.items())), isn,
-            float(rig._sigma[isn]) if isn >= 0 else 0.0, len(rig.output_names), int(n),
-            buf.shape, hashlib.sha256(buf.tobytes()).hexdigest())
-
-
-def _stream_state(rig):
-    """The rig's noise-stream state after a draw (restored on a memo hit)."""
-    return (rig._rng.bit_generator.state, rig._turb_rng.bit_generator.state, rig._turb_x,
-            rig._noise_buf.copy(), rig._noise_i)
-
-
 def _rig_noise(rig, n):
-    """:func:`_rig_noise_uncached`, drawn once per process for equal stream states (a copy is returned).
-
-    The open-loop and closed-loop passes of a run, and every row flown at one frequency and seed (estimation
-    schemes, sensitivity steps that leave the noise alone), start from the same reset stream: the draws are
-    the same bit for bit, so they are taken once and the stream is left where the draw would have left it.
-    """
-    key = _stream_key(rig, n)
-    if key not in _STREAM_MEMO:
-        while len(_STREAM_MEMO) >= _STREAM_MEMO_MAX:
-            _STREAM_MEMO.pop(next(iter(_STREAM_MEMO)))
-        E = _rig_noise_uncached(rig, n)
-        _STREAM_MEMO[key] = (E.copy(), _stream_state(rig))
-        return E
-    E, (rs, ts, tx, buf, i) = _STREAM_MEMO[key]
-    rig._rng.bit_generator.state = rs
-    rig._turb_rng.bit_generator.state = ts
-    rig._turb_x, rig._noise_buf, rig._noise_i = tx, buf.copy(), i
-    return E.copy()
-
-
-def _rig_noise_uncached(rig, n):
     """The next ``n`` rows of the rig's noise stream, as ``n`` calls of ``rig._noise()`` return them.
 
     ``RigSimulator._noise`` serves rows from blocks of 4096 drawn with ``standard_normal`` and passed
@@ -361,9 +308,8 @@ def _set_noise_state(rig, state):
 
 
 def clear_noise_memo():
-    """Forget the memoised noise records and blocks (benchmarks that time the draw)."""
+    """Forget the memoised noise records (benchmarks that time the draw)."""
     _NOISE_MEMO.clear()
-    _STREAM_MEMO.clear()
 
 
 def _record_noise(rig, n):
@@ -382,7 +328,7 @@ def _record_noise(rig, n):
     if hit is not None:
         _set_noise_state(rig, hit[1])
         return hit[0]
-    E = _rig_noise_uncached(rig, n)  # not also kept by _rig_noise's memo
+    E = _rig_noise(rig, n)
     rig._noise_buf.flags.writeable = False  # shared with the memo's end state (the rig only reads it)
     while len(_NOISE_MEMO) >= _NOISE_MEMO_MAX:
         _NOISE_MEMO.pop(next(iter(_NOISE_MEMO)))

@@ -1,7 +1,5 @@
 """The RigSimulator fast path of gustcli.campaigns.tdt2025.loop (compiled kernel) equals stepping measure()/step()."""
 
-import copy
-import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -132,34 +130,6 @@ def test_noise_blocks_are_the_rig_stream_bit_for_bit(pre):
     after_ref = np.array([ref._noise() for _ in range(5000)])
     after_fast = np.array([fast._noise() for _ in range(5000)])
     assert np.array_equal(after_ref.view(np.int64), after_fast.view(np.int64))
-
-
-def test_noise_memo_hit_is_the_stream_and_leaves_it_as_a_draw_does():
-    """A second _rig_noise from an equal stream state is served from the memo: the same rows and the same
-    stream afterwards as drawing (``_rig_noise_uncached``); a different state (other seed, other turbulence,
-    a partly used block) is not served the first one's rows."""
-    loop._STREAM_MEMO.clear()
-    n = 9000
-    first, hit, drawn = (rig_mod.RigSimulator(freq_hz=1.0, seed=8) for _ in range(3))
-    a = loop._rig_noise(first, n)
-    assert len(loop._STREAM_MEMO) == 1
-    b = loop._rig_noise(hit, n)
-    assert len(loop._STREAM_MEMO) == 1  # served, not drawn
-    want = loop._rig_noise_uncached(drawn, n)
-    for got in (a, b):
-        assert np.array_equal(got.view(np.int64), want.view(np.int64))
-    b[:] = 0.0  # the caller may overwrite its rows (the kernel writes its outputs there)
-    assert np.array_equal(loop._rig_noise(rig_mod.RigSimulator(freq_hz=1.0, seed=8), n), want)
-    after = [np.array([r._noise() for _ in range(5000)]) for r in (hit, drawn)]
-    assert np.array_equal(after[0].view(np.int64), after[1].view(np.int64))
-    spec = dataclasses.replace(rig_mod.DEFAULT_SPEC, sniffer_turb_scale_m=0.15)
-    pre = rig_mod.RigSimulator(freq_hz=1.0, seed=8)
-    pre._noise()
-    for other in (rig_mod.RigSimulator(freq_hz=1.0, seed=9), rig_mod.RigSimulator(freq_hz=1.0, seed=8, spec=spec),
-                  pre):
-        ref = copy.deepcopy(other)
-        assert np.array_equal(loop._rig_noise(other, n), loop._rig_noise_uncached(ref, n))
-    loop._STREAM_MEMO.clear()
 
 
 def test_gust_columns_match_the_rig_gust():
