@@ -217,8 +217,8 @@ def test_outputs_formed_in_the_loop_match_the_reference():
                            meas=[2])
 
 
-def test_matrix_form_multiplies_exactly_as_stored():
-    """Every part of the kernel form (bands, diagonals, sparse rows) together reproduce M v."""
+def _form_mv():
+    """A compiled ``kernel._mvt`` call: the kernel form ``M`` times ``v``."""
     from numba import njit
 
     @njit
@@ -227,13 +227,25 @@ def test_matrix_form_multiplies_exactly_as_stored():
         kernel._mvt(M, v, out)
         return out
 
-    rng = np.random.default_rng(4)
+    return mv
+
+
+def _structured_matrix(rng, scattered):
+    """A (40, 45) matrix with every part of the kernel form: a band of dense columns, diagonals, scattered entries."""
     M = np.zeros((40, 45))
     M[:30, 30:42] = rng.standard_normal((30, 12))          # a band of dense columns
     i = np.arange(30)
     M[i, i] = rng.standard_normal(30)                       # diagonals
     M[i[:-6], i[:-6] + 6] = rng.standard_normal(24)
-    M[rng.integers(0, 40, 15), rng.integers(0, 45, 15)] = rng.standard_normal(15)  # scattered
+    M[rng.integers(0, 40, scattered), rng.integers(0, 45, scattered)] = rng.standard_normal(scattered)  # scattered
+    return M
+
+
+def test_matrix_form_multiplies_exactly_as_stored():
+    """Every part of the kernel form (bands, diagonals, sparse rows) together reproduce M v."""
+    mv = _form_mv()
+    rng = np.random.default_rng(4)
+    M = _structured_matrix(rng, 15)
     F = kernel.matrix(M)
     assert F[3].size >= 2 and F[8].size >= 2 and F[2].size > 0  # diagonals, bands and sparse rows used
     for _ in range(3):
@@ -249,21 +261,9 @@ def _bits(a):
 def test_row_selected_form_sums_every_row_as_the_full_form():
     """matrix(M, rows) v is (matrix(M) v)[rows] bit for bit: bands, diagonals and sparse rows all cut; the
     form of M[rows] built afresh groups the entries otherwise (so it is not what the selection returns)."""
-    from numba import njit
-
-    @njit
-    def mv(M, v):
-        out = np.empty(M[0].size - 1)
-        kernel._mvt(M, v, out)
-        return out
-
+    mv = _form_mv()
     rng = np.random.default_rng(9)
-    M = np.zeros((40, 45))
-    M[:30, 30:42] = rng.standard_normal((30, 12))          # band
-    i = np.arange(30)
-    M[i, i] = rng.standard_normal(30)                       # diagonals
-    M[i[:-6], i[:-6] + 6] = rng.standard_normal(24)
-    M[rng.integers(0, 40, 25), rng.integers(0, 45, 25)] = rng.standard_normal(25)  # scattered
+    M = _structured_matrix(rng, 25)
     F = kernel.matrix(M)
     assert F[3].size >= 2 and F[8].size >= 2 and F[2].size > 0
     rows = np.array([0, 3, 4, 17, 29, 33, 39])
