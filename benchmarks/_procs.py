@@ -7,24 +7,24 @@ import subprocess
 import sys
 import time
 
-__all__ = ["run_child", "timed", "best_of"]
+__all__ = ["run_child", "timed", "best_of", "become_subreaper", "wait_orphans"]
 
 
 _PR_SET_CHILD_SUBREAPER = 36
 
 
-def _reap_tree():
-    """Become the child subreaper (Linux) once, so a forkserver and its pool workers, orphaned when the command
-    exits, are re-parented here and their CPU reaches ``RUSAGE_CHILDREN`` (as ``tree_time.py``)."""
-    if not getattr(_reap_tree, "done", False):
-        _reap_tree.done = True
-        try:
-            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0)
-        except (OSError, AttributeError):  # not Linux: only waited-for children are counted
-            pass
+def become_subreaper():
+    """Make this process the child subreaper (Linux): a forkserver and its pool workers, orphaned when the
+    command exits, are re-parented here, so their CPU reaches ``RUSAGE_CHILDREN`` once reaped
+    (:func:`wait_orphans`).  Returns False where the platform has no such call."""
+    try:
+        return ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
 
 
-def _wait_orphans():
+def wait_orphans():
+    """Reap every remaining descendant re-parented to this process."""
     while True:
         try:
             os.wait()
@@ -34,11 +34,12 @@ def _wait_orphans():
 
 def run_child(args, *, cwd=None, env=None):
     """Run one process; return (wall [s], CPU of it and all its descendants [s] (user + system), exit code, stderr)."""
-    _reap_tree()
+    if not getattr(run_child, "subreaper", False):
+        run_child.subreaper = become_subreaper() or True  # tried once; elsewhere only waited-for children count
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     r = subprocess.run(args, capture_output=True, text=True, cwd=cwd, env=env)
-    _wait_orphans()
+    wait_orphans()
     wall = time.perf_counter() - t0
     r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     return wall, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime), r.returncode, r.stderr

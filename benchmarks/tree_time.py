@@ -11,29 +11,23 @@ Prints ``WALL s wall USER user SYS sys`` (as ``/usr/bin/time -f '%e s wall %U us
 with the command's code.
 """
 
-import ctypes
-import os
 import resource
 import subprocess
 import sys
 import time
 
-PR_SET_CHILD_SUBREAPER = 36
+from _procs import become_subreaper, wait_orphans  # noqa: E402  (benchmarks/ is sys.path[0] for a script)
 
 
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     if not argv:
         sys.exit(__doc__)
-    if ctypes.CDLL(None, use_errno=True).prctl(PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0) != 0:
+    if not become_subreaper():
         sys.exit("prctl(PR_SET_CHILD_SUBREAPER) failed: Linux only")
     t0 = time.perf_counter()
     rc = subprocess.call(argv)
-    while True:  # the orphans: a forkserver and its workers, if any
-        try:
-            os.wait()
-        except ChildProcessError:
-            break
+    wait_orphans()  # a forkserver and its workers, if any
     wall = time.perf_counter() - t0
     ru = resource.getrusage(resource.RUSAGE_CHILDREN)
     print(f"{wall:.2f} s wall {ru.ru_utime:.2f} user {ru.ru_stime:.2f} sys", file=sys.stderr)
