@@ -148,7 +148,7 @@ def test_reduced_campaign_rerun_is_noop(reduced_run):
     camp, cache, res = reduced_run
     again = run_campaign(camp, cache)
     # identify hashes the ident package: only it (and nothing downstream with unchanged outputs) may rerun
-    assert "acquire[Re=400000.0]" in again.reused
+    assert "acquire[Re=400000.0,part=0]" in again.reused
     assert "report" in again.reused or "report" in again.ran
 
 

@@ -7,7 +7,7 @@ declarations — and imports no numerical code, so ``gustcli status`` stays fast
 """
 
 from gustcli.stages.base import StageSpec
-from gustcli.stages.params import OPTIONAL, REQUIRED, Param  # noqa: F401
+from gustcli.stages.params import OPTIONAL, REQUIRED, Constraint, Param  # noqa: F401
 
 __all__ = ["STAGES"]
 
@@ -26,10 +26,17 @@ STAGES = {
             Param("cmu", "list[float]", [0.012, 0.014, 0.016, 0.018, 0.02, 0.022, 0.024, 0.026, 0.028],
                   range=(0.0, 0.063), doc="total symmetric momentum coefficients c_mu of the operating grid (eq. 3)"),
             Param("duration_s", "float", 5.0, unit='s', range=(0.5, 600.0), doc="record length of every PRBS run"),
+            Param("part", "int", 0, range=(0, 999),
+                  doc="which of the `parts` consecutive blocks of the branch's operating points this instance runs"),
+            Param("parts", "int", 1, range=(1, 1000),
+                  doc="blocks the branch's operating points are split into, one instance each (fan-out rows "
+                      "`part` = 0..parts-1): each point's run has its own seed, so the runs are the same; the "
+                      "blocks, gathered in row order, list the runs in the unsplit order; they run in parallel"),
             Param("repeats", "int", 1, range=(0, 10),
                   doc="extra runs at the nominal point (Re_L 4e5, beta_w 0, c_mu 0.02) with independent noise"),
             Param("seed", "int", REQUIRED, range=(0, None), doc="base seed of the PRBS and the sensor noise"),
         ),
+        constraints=(Constraint("part < parts", ("part", "parts"), lambda p: p["part"] < p["parts"]),),
     ),
     "crosswind.identify": StageSpec(
         "gustcli.campaigns.crosswind.stages", "identify", ('models',),
@@ -40,6 +47,7 @@ STAGES = {
                   doc="known input delays of the flow model (the 7-sample actuator delay is in the actuator model)"),
             Param("holdout", "float", 0.3, range=(0.0, 0.9), doc="fraction of each run held out for validation"),
             Param("order", "int", 4, range=(1, 20), doc="state dimension of each flow model (eqs. 22-23: 4)"),
+            Param("part", "int", OPTIONAL, range=(0, 999), doc="block of the acquire branch it fits (fan-out row; label only)"),
             Param("pem", "bool", True, doc="refine the subspace model by output-error PEM"),
             Param("pem_max_iter", "int", 20, range=(1, 1000), doc="Levenberg-Marquardt iteration budget of the PEM"),
         ),

@@ -42,6 +42,7 @@ def acquire(params, inputs, ctx):
     pts = [(b, c, 0) for b in betas for c in cmus]
     if Re == _NOM[0]:
         pts += [(_NOM[1], _NOM[2], k + 1) for k in range(int(params.get("repeats", 1)))]
+    pts = _block(pts, int(params.get("part", 0)), int(params.get("parts", 1)), Re)
     recs = []
     for k, (b, c, rep) in enumerate(pts):
         # seed index from the operating point's values, independent of the grid
@@ -54,6 +55,18 @@ def acquire(params, inputs, ctx):
         ctx.progress((k + 1) / len(pts))
     units = {"t": "s", **{f"u_{n}": "1 (u_a,jet/u_inf)" for n in INPUTS}, **{f"y_{n}": "1" for n in OUTPUTS}}
     return {"prbs": Table(_prbs_frame(recs), kind="timeseries", units=units)}
+
+
+def _block(pts, part, parts, Re):
+    """Consecutive block ``part`` of ``parts`` of the operating points (``np.array_split`` sizes): the blocks in
+    order are the points in order, so gathered identify blocks give the unsplit model set."""
+    from gustcli.errors import InputError
+
+    if parts > len(pts):
+        raise InputError(f"acquire Re_L={Re:g}: parts = {parts} but the branch has {len(pts)} operating points; "
+                         f"expected parts <= {len(pts)}")
+    bounds = np.cumsum([0] + [len(b) for b in np.array_split(np.arange(len(pts)), parts)])
+    return pts[bounds[part]:bounds[part + 1]]
 
 
 def _prbs_frame(recs):

@@ -217,3 +217,35 @@ def test_acquire_table_is_one_block_per_run_in_point_order():
         assert set(blk["run"]) == {stages._label(4e5, b, 0.02, rep)}
         assert np.array_equal(blk[["op_Re", "op_beta", "op_cmu", "op_repeat"]].to_numpy(),
                               np.tile([4e5, b, 0.02, float(rep)], (n, 1)))
+
+
+def test_acquire_and_identify_blocks_gather_to_the_unsplit_branch():
+    # parts consecutive blocks of a branch's operating points: concatenated in row order, the blocks' tables are
+    # the unsplit table row for row, and their identified models are the unsplit identify's, bit for bit (the
+    # bound concatenates the gathered models in that order)
+    import pandas as pd
+    import pytest
+
+    from gustcli.campaigns.crosswind import stages
+    from gustcli.errors import InputError
+
+    class Ctx:
+        def progress(self, f):
+            pass
+
+    par = dict(seed=5, duration_s=0.6, amplitude=0.6, clock=1, repeats=1, Re=4e5, beta=[0.0, 10.0],
+               cmu=[0.014, 0.02])
+    idp = dict(order=2, holdout=0.3, delays=[0, 0, 0], pem=True, pem_max_iter=3)
+    whole = stages.acquire(par, {}, Ctx())["prbs"].frame
+    blocks = [stages.acquire({**par, "part": k, "parts": 3}, {}, Ctx())["prbs"].frame for k in range(3)]
+    assert [b["run"].nunique() for b in blocks] == [2, 2, 1]  # 5 points (4 + the nominal repeat): 2, 2, 1
+    pd.testing.assert_frame_equal(pd.concat(blocks, ignore_index=True), whole, check_exact=True)
+
+    from gustcli.artefacts import Table
+    ref = stages.identify(idp, {"prbs": Table(whole, kind="timeseries")}, Ctx())["models"].arrays
+    parts = [stages.identify(idp, {"prbs": Table(b, kind="timeseries")}, Ctx())["models"].arrays for b in blocks]
+    for key in ("A", "B", "C", "D", "delay", "u_mean", "y_mean", "fit", "op", "runs"):
+        assert np.array_equal(np.concatenate([p[key] for p in parts]), ref[key]), key
+
+    with pytest.raises(InputError, match="parts = 6 but the branch has 5 operating points"):
+        stages.acquire({**par, "part": 0, "parts": 6}, {}, Ctx())
