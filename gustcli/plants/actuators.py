@@ -62,7 +62,9 @@ def bandwidth_hz(sys, dt=None, fmax=None):
         return abs(complex(control.evalfr(sys, x))) - g0 / np.sqrt(2.0)
 
     grid = np.geomspace(1e-3, fmax, 400)
-    vals = np.array([mag(f) for f in grid])
+    # the bracketing grid in one vectorised evaluation (only its signs are used; the root is refined on mag)
+    xs = np.exp(2j * np.pi * grid * dt) if discrete else 2j * np.pi * grid
+    vals = np.abs(np.asarray(sys(xs), dtype=complex).reshape(-1)) - g0 / np.sqrt(2.0)
     idx = np.nonzero(vals < 0)[0]
     if idx.size == 0:
         return float("nan")
