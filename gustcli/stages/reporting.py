@@ -9,7 +9,11 @@ pipeline publishes: ``html``, ``metrics``, ``headline``).
 from datetime import datetime, timezone
 from pathlib import Path
 
-__all__ = ["campaign_model", "report_outputs", "published_headline", "git_commit", "build_toy_report"]
+__all__ = ["campaign_model", "report_outputs", "published_headline", "git_commit", "build_toy_report",
+           "figures_blob", "load_figures", "numbered"]
+
+#: Keys of one figure in a figures blob (:func:`figures_blob`); ``number`` may be null (numbered by the report).
+_FIGURE_KEYS = ("number", "caption", "paper_ref", "alt", "svg")
 
 
 def git_commit(start=None):
@@ -107,6 +111,90 @@ def report_outputs(model, metrics, failed_checks=()):
     head = {"rows": json.loads(headline_json(model.headline)), "failed_checks": list(failed_checks)}
     return {"html": Blob(render_report(model), "html"), "metrics": Table(metrics, kind="metrics"),
             "headline": Blob(json.dumps(head, indent=1, allow_nan=False).encode("utf-8"), "json")}
+
+
+def figures_blob(figures):
+    """Rendered figures as a JSON :class:`~gustcli.artefacts.Blob`, for a stage that renders a report's figures
+    beside the stages the rest of the report waits for.
+
+    Parameters
+    ----------
+    figures : sequence of Figure
+        :class:`~gustcli.report.model.Figure` objects; their SVG is stored as rendered (the report page sanitises
+        it again, :func:`gustcli.report.render.render_report`).
+
+    Returns
+    -------
+    Blob
+        ``ext="json"``: a list of ``{number, caption, paper_ref, alt, svg}`` (``number`` as given).
+    """
+    import json
+
+    from ..artefacts import Blob
+
+    rows = [{"number": None if f.number is None else int(f.number), "caption": str(f.caption),
+             "paper_ref": str(f.paper_ref), "alt": str(f.alt), "svg": str(f.svg)} for f in figures]
+    return Blob(json.dumps(rows, indent=0, allow_nan=False).encode("utf-8"), "json")
+
+
+def load_figures(blob, where="figures"):
+    """The figures of a :func:`figures_blob` artefact, validated (data only: JSON is parsed, nothing is run).
+
+    Parameters
+    ----------
+    blob : Blob
+        A JSON blob written by :func:`figures_blob`.
+    where : str
+        Name of the input, for the error message.
+
+    Returns
+    -------
+    list of Figure
+        ``number`` is 0 where the blob holds null (see :func:`numbered`).
+
+    Raises
+    ------
+    ArtefactError
+        The blob is not UTF-8 JSON, not a list, or an item is not an object with exactly the keys
+        ``number`` (int or null), ``caption``, ``paper_ref``, ``alt``, ``svg`` (strings).
+    """
+    import json
+
+    from ..errors import ArtefactError
+    from ..report.model import Figure
+
+    data = getattr(blob, "data", None)
+    if not isinstance(data, bytes):
+        raise ArtefactError(f"expected a JSON blob of figures, got {type(blob).__name__}", where=where)
+    try:
+        rows = json.loads(data.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise ArtefactError(f"figures blob is not UTF-8 JSON ({exc}); expected a list of figures",
+                            where=where) from None
+    if not isinstance(rows, list):
+        raise ArtefactError(f"figures blob holds a {type(rows).__name__}; expected a list of figures", where=where)
+    out = []
+    for i, r in enumerate(rows):
+        if not isinstance(r, dict) or set(r) != set(_FIGURE_KEYS):
+            raise ArtefactError(f"figure {i} is not an object with exactly the keys {', '.join(_FIGURE_KEYS)}",
+                                where=where)
+        num = r["number"]
+        if not (num is None or (type(num) is int and num >= 0)):
+            raise ArtefactError(f"figure {i}: number is {num!r}; expected a non-negative integer or null",
+                                where=where)
+        bad = [k for k in _FIGURE_KEYS[1:] if not isinstance(r[k], str)]
+        if bad:
+            raise ArtefactError(f"figure {i}: {', '.join(bad)} not a string; expected text", where=where)
+        out.append(Figure(number=0 if num is None else num, caption=r["caption"], paper_ref=r["paper_ref"],
+                          alt=r["alt"], svg=r["svg"]))
+    return out
+
+
+def numbered(figures, start=1):
+    """The figures renumbered ``start, start + 1, ...`` in list order (the report's figure numbering)."""
+    from dataclasses import replace
+
+    return [replace(f, number=start + i) for i, f in enumerate(figures)]
 
 
 def build_toy_report(params, inputs, ctx):

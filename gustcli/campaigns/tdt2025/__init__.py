@@ -124,15 +124,22 @@ STAGES = {
             Param("hamiltonian", "table", None, doc="Hamiltonian parameters for re-designs (those of synth_nasa)."),
         ),
     ),
+    "tdt2025.figures": StageSpec(
+        "gustcli.campaigns.tdt2025.stages", "figures", ('figures',),
+        doc='Report figures that need no metrics (time histories, EKF and estimation-scheme tracking, l_o / w_o), one group per instance, rendered beside the sensitivity runs: a JSON list of figures.',
+        params=(
+            Param("engage_s", "float", 6.0, unit='s', range=(0.0, None), doc="Engagement time marked in the time histories."),
+            Param("group", "str", REQUIRED, choices=("boeing", "nasa", "estimation", "bound"), doc="Figures to render: Boeing / NASA stacked time histories, EKF and estimation-scheme tracking, or the uncertainty bound."),
+            Param("ramp_s", "float", 2.0, unit='s', range=(0.0, None), doc="Ramp-in duration marked in the time histories."),
+        ),
+    ),
     "tdt2025.report": StageSpec(
         "gustcli.campaigns.tdt2025.stages", "report", ('html', 'metrics', 'headline'),
         doc='Report: Table 6 published vs reproduced, Boeing summary, time histories, robustness, sniffer/actuator/modal checks.',
         context=('campaign', 'published', 'doc'),
         params=(
             Param("boeing_freqs_hz", "list[float]", OPTIONAL, unit='Hz', doc="Frequencies of the Boeing summary table."),
-            Param("engage_s", "float", OPTIONAL, unit='s', doc="Engagement time marked in the time histories."),
             Param("notes", "list[table]", OPTIONAL, doc="Report notes {title, text}."),
-            Param("ramp_s", "float", OPTIONAL, unit='s', doc="Ramp-in duration marked in the time histories."),
             Param("table_tolerance_pct", "float", OPTIONAL, unit='%', range=(0.0, 100.0), doc="Absolute tolerance [pp] of the Table 6 cells (5 pp: below the scheme gaps Table 6 shows)."),
         ),
     ),

@@ -6,7 +6,8 @@ campaign's ``[published]`` table in; the report pieces (tables, figures, notes, 
 and the long metrics table) out.  No file access; :mod:`gustcli.campaigns.tdt2025.stages` is the adapter.
 """
 
-__all__ = ["build_report", "sensitivity_rows", "table6_agreement", "table6_orderings"]
+__all__ = ["FIGURE_GROUPS", "build_figures", "build_report", "sensitivity_rows", "table6_agreement",
+           "table6_orderings"]
 
 from gustcli.campaigns.tdt2025.labels import CONTROLLER_LABELS, SCHEME_LABELS, case_label  # noqa: F401
 
@@ -15,6 +16,83 @@ def _ts(timeseries, case):
         if g.artefact.meta.get("case") == case:
             return g.artefact.frame
     return None
+
+
+#: Groups of the figures that need no metrics (``tdt2025.figures`` stage), in page order; the report puts its
+#: Table 6 bar chart between the last two.
+FIGURE_GROUPS = ("boeing", "nasa", "estimation", "bound")
+
+#: Cases of the stacked time histories per group, with the paper's figures (Figs. 20-25, 29-34).
+_HISTORIES = {"boeing": ((("1A", 0.5, "ekf"), "Figs. 20-22"), (("2B", 3.0, "ekf"), "Figs. 23-25")),
+              "nasa": ((("LQG", 0.5, "eskf"), "Figs. 29-31"), (("HAM", 0.5, "eskf"), "Figs. 32-34"))}
+
+
+def build_figures(group, *, timeseries=(), bound=None, engage_s=6.0, ramp_s=2.0):
+    """The report's figures of one group of :data:`FIGURE_GROUPS` (those that do not need the metrics).
+
+    Parameters
+    ----------
+    group : str
+        ``"boeing"`` / ``"nasa"``: stacked time histories; ``"estimation"``: the Boeing EKF tracking
+        (Figs. 16/19) and the NASA estimation schemes (Fig. 28); ``"bound"``: the l_o / w_o magnitude plot.
+    timeseries : sequence
+        Gathered closed-loop runs (items with ``.artefact.meta["case"]`` and ``.artefact.frame``).
+    bound : Arrays-like, optional
+        The bound stage's l_o / w_o arrays (group ``"bound"``).
+    engage_s, ramp_s : float
+        Engagement time and ramp-in duration marked in the time histories.
+
+    Returns
+    -------
+    list of Figure
+        Numbered 0: the report numbers every figure in page order.
+    """
+    if group in _HISTORIES:
+        out = []
+        for key, ref in _HISTORIES[group]:
+            case = case_label(*key)
+            df = _ts(timeseries, case)
+            if df is not None:
+                out.append(_history_figure(df, 0, case, ref, float(engage_s), float(ramp_s)))
+        return out
+    if group == "estimation":
+        return _estimation_figures(timeseries, float(engage_s))
+    if group == "bound":
+        return [] if bound is None else [_bound_figure(bound)]
+    raise ValueError(f"figure group {group!r}; expected one of {', '.join(FIGURE_GROUPS)}")
+
+
+def _estimation_figures(timeseries, engage_s):
+    """EKF tracking (Figs. 16/19) and the NASA estimation schemes (Fig. 28), numbered 0."""
+    from gustcli.report.figures import time_history
+
+    figures = []
+    df = _ts(timeseries, case_label("1A", 0.5, "ekf"))
+    if df is not None and "gust_est" in df:
+        figures.append(time_history(df["t"].to_numpy(), {"Gust vane truth (at the model)": df["gust_true"].to_numpy(),
+                                                         "EKF estimate": df["gust_est"].to_numpy()},
+                                    number=0,
+                                    caption="Boeing EKF (eqs. 6-18) on the band-passed sniffer, 0.5 Hz vanes: "
+                                    "estimated against true vane angle, shifted to the model (surrogate rig)",
+                                    paper_ref="Figs. 16, 19", ylabel="Vane angle [deg]",
+                                    alt="Two nearly overlapping 0.5 Hz sinusoids; the estimate converges within "
+                                        "seconds."))
+    series = {}
+    for sch in ("eskf", "snf1", "snf2"):
+        d = _ts(timeseries, case_label("LQG", 0.5, sch))
+        if d is not None and "gust_est" in d:
+            if not series:
+                series["Gust vane truth (at the model)"] = d["gust_true"].to_numpy()
+                t_ref = d["t"].to_numpy()
+            series[SCHEME_LABELS[sch]] = d["gust_est"].to_numpy()
+    if len(series) > 1:
+        figures.append(time_history(t_ref, series, [(engage_s, "LQG engaged")], number=0,
+                                    caption="NASA gust estimation schemes at 0.5 Hz (LQG runs): extended-state KF, "
+                                            "sniffer estimate 1 (sinusoid KF) and 2 (8-pole Butterworth) against the "
+                                            "true gust at the model. In the paper (Fig. 28) the controller was off",
+                                    paper_ref="Fig. 28", ylabel="Gust angle [deg]",
+                                    alt="Truth and three estimates of a 0.5 Hz gust, overlapping after convergence."))
+    return figures
 
 
 def _history_figure(df, number, case, paper_ref, engage_s, ramp_s):
@@ -36,23 +114,23 @@ def _history_figure(df, number, case, paper_ref, engage_s, ramp_s):
                             "aileron commands; the oscillation shrinks after the engagement marker.")
 
 
-def build_report(params, published, metrics, *, robustness, sniffer, actuators, modes, timeseries,
+def build_report(params, published, metrics, *, robustness, sniffer, actuators, modes, figures=None,
                  sniffer_model=None, bound=None, sensitivity=None, gust_checks=None):
     """Paper-style report pieces: Table 6 published vs reproduced, Boeing summary, time histories, EKF tracking.
 
     Parameters
     ----------
     params : dict
-        The report stage's parameters (``engage_s``, ``ramp_s``, ``table_tolerance_pct``, ``boeing_freqs_hz``,
-        ``notes``).
+        The report stage's parameters (``table_tolerance_pct``, ``boeing_freqs_hz``, ``notes``).
     published : dict
         The campaign's ``[published]`` table.
     metrics : pandas.DataFrame
         Long metrics of the evaluate stage.
     robustness, sniffer, actuators, modes : pandas.DataFrame
         Frames of the robustness, sniffer, actuators and modes stages.
-    timeseries : sequence
-        Gathered closed-loop runs (items with ``.artefact.meta["case"]`` and ``.artefact.frame``).
+    figures : dict, optional
+        The figures of the ``tdt2025.figures`` stage per group of :data:`FIGURE_GROUPS` (``{group: [Figure]}``,
+        from :func:`build_figures`); the report numbers them in page order with its own bar charts.
     sniffer_model : Arrays-like, optional
         The sniffer stage's fitted G2 model (``.arrays``, ``.meta``).
     bound : Arrays-like, optional
@@ -71,12 +149,13 @@ def build_report(params, published, metrics, *, robustness, sniffer, actuators, 
     import numpy as np
     import pandas as pd
 
-    from gustcli.report.figures import bar_summary, time_history
+    from gustcli.report.figures import bar_summary
     from gustcli.report.model import Note, ReportTable, pair
+    from gustcli.stages.reporting import numbered
 
     pub = published
+    rendered = figures or {}
     val = {(c, m): v for c, m, v in zip(metrics["case"], metrics["metric"], metrics["value"])}
-    engage_s, ramp_s = float(params["engage_s"]), float(params["ramp_s"])
     tables, figures, notes, failed = [], [], [], []
 
     # Table 6 as in the paper
@@ -125,7 +204,7 @@ def build_report(params, published, metrics, *, robustness, sniffer, actuators, 
     if cats:
         figures.append(bar_summary(cats, {"SG01": [r[2]["reproduced"] for r in brows],
                                           "Laser": [r[3] for r in brows]},
-                                   number=1, caption="Reproduced SG01 and laser RMS reduction of the four Boeing "
+                                   number=0, caption="Reproduced SG01 and laser RMS reduction of the four Boeing "
                                                      "controllers (the paper shows the tunnel values only graphically)",
                                    paper_ref="Figs. 26, 27", ylabel="RMS reduction [%]",
                                    alt="Grouped bars of SG01 and laser RMS reduction for 1A, 1B, 2A, 2B at each "
@@ -203,58 +282,24 @@ def build_report(params, published, metrics, *, robustness, sniffer, actuators, 
         columns=["Mach", "Dynamic pressure (psf)"] + mcols, rows=mrows, paper_ref="Table 2", paired=mcols,
         formats={c: ".2f" for c in mcols}, tolerance=0.01))
 
-    # time histories (Figs. 20-25, 29-34)
-    n = len(figures)
-    for case, ref in ((case_label("1A", 0.5, "ekf"), "Figs. 20-22"), (case_label("2B", 3.0, "ekf"), "Figs. 23-25"),
-                      (case_label("LQG", 0.5, "eskf"), "Figs. 29-31"), (case_label("HAM", 0.5, "eskf"), "Figs. 32-34")):
-        df = _ts(timeseries, case)
-        if df is not None:
-            n += 1
-            figures.append(_history_figure(df, n, case, ref, engage_s, ramp_s))
-    # EKF tracking (Figs. 16/19) and NASA estimation schemes (Fig. 28)
-    df = _ts(timeseries, case_label("1A", 0.5, "ekf"))
-    if df is not None and "gust_est" in df:
-        n += 1
-        figures.append(time_history(df["t"].to_numpy(), {"Gust vane truth (at the model)": df["gust_true"].to_numpy(),
-                                                         "EKF estimate": df["gust_est"].to_numpy()},
-                                    number=n,
-                                    caption="Boeing EKF (eqs. 6-18) on the band-passed sniffer, 0.5 Hz vanes: "
-                                    "estimated against true vane angle, shifted to the model (surrogate rig)",
-                                    paper_ref="Figs. 16, 19", ylabel="Vane angle [deg]",
-                                    alt="Two nearly overlapping 0.5 Hz sinusoids; the estimate converges within "
-                                        "seconds."))
-    series = {}
-    for sch in ("eskf", "snf1", "snf2"):
-        d = _ts(timeseries, case_label("LQG", 0.5, sch))
-        if d is not None and "gust_est" in d:
-            if not series:
-                series["Gust vane truth (at the model)"] = d["gust_true"].to_numpy()
-                t_ref = d["t"].to_numpy()
-            series[SCHEME_LABELS[sch]] = d["gust_est"].to_numpy()
-    if len(series) > 1:
-        n += 1
-        figures.append(time_history(t_ref, series, [(engage_s, "LQG engaged")], number=n,
-                                    caption="NASA gust estimation schemes at 0.5 Hz (LQG runs): extended-state KF, "
-                                            "sniffer estimate 1 (sinusoid KF) and 2 (8-pole Butterworth) against the "
-                                            "true gust at the model. In the paper (Fig. 28) the controller was off",
-                                    paper_ref="Fig. 28", ylabel="Gust angle [deg]",
-                                    alt="Truth and three estimates of a 0.5 Hz gust, overlapping after convergence."))
+    # time histories, EKF tracking and estimation schemes: rendered by the figures stage (build_figures)
+    for group in FIGURE_GROUPS[:-1]:
+        figures += list(rendered.get(group, ()))
     # Table 6 bars
     cats6 = [f"{r[0]} {r[1]:g} Hz {r[2]}" for r in rows]
     if cats6:
-        n += 1
         figures.append(bar_summary(cats6, {"published": [r[3]["published"] for r in rows],
-                                           "reproduced": [r[3]["reproduced"] for r in rows]}, number=n,
+                                           "reproduced": [r[3]["reproduced"] for r in rows]}, number=0,
                                    caption="SG01 RMS reduction, published (tunnel) against reproduced (surrogate)",
                                    paper_ref="Table 6", ylabel="SG01 RMS reduction [%]", annotate=False,
                                    alt="Grouped bars per Table 6 row: published and reproduced SG01 reduction."))
 
-    # uncertainty bound (l_o, w_o): crosswind eqs. 25-27 applied to this campaign
+    # uncertainty bound (l_o, w_o): crosswind eqs. 25-27 applied to this campaign; its figure is the figures stage's
     if bound is not None:
-        btab, bfig, bmetrics = _bound_report(bound, table_number=8, figure_number=n + 1)
+        btab, bmetrics = _bound_report(bound, table_number=8)
         tables.extend(btab)
-        figures.append(bfig)
         metrics = pd.concat([metrics, bmetrics], ignore_index=True)
+    figures = numbered(figures + list(rendered.get(FIGURE_GROUPS[-1], ())))
 
     # the orderings Table 6 exists to show, and the agreement counts at +-5 and +-10 pp
     orows = table6_orderings(rows, val)
@@ -318,14 +363,43 @@ def build_report(params, published, metrics, *, robustness, sniffer, actuators, 
     return {"tables": tables, "figures": figures, "notes": notes, "failed": failed, "metrics": metrics}
 
 
-def _bound_report(bd, table_number, figure_number, f_band_hz=20.0):
-    """Tables (list), figure and metrics rows of the ``bound`` stage (l_o of the grid spread and of the
-    reduction; the design-model error of the single-frequency and multi-point reductions)."""
+def _bands_txt(b):
+    import numpy as np
+
+    b = np.asarray(b, float).reshape(-1, 2)
+    return ", ".join(f"{lo:.3g}-{hi:.3g}" for lo, hi in b) if b.size else "none"
+
+
+def _bound_figure(bd):
+    """The l_o / |w_o| magnitude figure of the ``bound`` stage (numbered 0)."""
+    import numpy as np
+
+    from gustcli.report.figures import bode_magnitude
+
+    a = bd.arrays
+    f = a["freq_hz"]
+    outs = [str(o) for o in a["outputs"]]
+    return bode_magnitude(
+        f, {"l_o, flight-condition grid": a["l_o"], "l_o, reduced design model vs full-order rig": a["l_o_reduction"]},
+        {"|w_o|, grid": a["w_abs"], "|w_o|, reduction": a["w_reduction_abs"], "1 (0 dB)": np.ones_like(f)},
+        number=0,
+        caption=f"Multiplicative output uncertainty l_o(f) ({' and '.join(outs)} from the aileron commands) of the "
+                "eight Table 2 flight conditions around Mach 0.55, 110 psf, and of the reduced design model against "
+                "the full-order rig at that point, with the fitted weights |w_o|. The paper has no such "
+                "figure: this is the crosswind paper's eq. 25-27 method applied to this campaign (surrogate rig)",
+        paper_ref="", quantity="l_o, |w_o|",
+        alt=f"Two uncertainty curves over {f[0]:.2g}-{f[-1]:.3g} Hz with their dashed weights and the 0 dB line; "
+            f"l_o >= 1 for the grid in {_bands_txt(a['bands_above_one'])} Hz and for the reduction in "
+            f"{_bands_txt(a['bands_reduction_above_one'])} Hz.")
+
+
+def _bound_report(bd, table_number, f_band_hz=20.0):
+    """Tables (list) and metrics rows of the ``bound`` stage (l_o of the grid spread and of the reduction; the
+    design-model error of the single-frequency and multi-point reductions); its figure is :func:`_bound_figure`."""
     import numpy as np
     import pandas as pd
 
     from gustcli.uncertainty.weights import first_order_parameters
-    from gustcli.report.figures import bode_magnitude
     from gustcli.report.model import ReportTable
 
     a, meta = bd.arrays, bd.meta
@@ -334,10 +408,7 @@ def _bound_report(bd, table_number, figure_number, f_band_hz=20.0):
     outs = [str(o) for o in a["outputs"]]
     red_f = float(meta.get("reduction_freq_hz", 0.5))
 
-    def bands_txt(b):
-        b = np.asarray(b, float).reshape(-1, 2)
-        return ", ".join(f"{lo:.3g}-{hi:.3g}" for lo, hi in b) if b.size else "none"
-
+    bands_txt = _bands_txt
     def row(label, l_o, per, num, den, bands):
         i = int(np.argmax(np.where(k, l_o, -np.inf)))
         try:
@@ -383,19 +454,6 @@ def _bound_report(bd, table_number, figure_number, f_band_hz=20.0):
              "about four decades from 0.01 Hz to the left-out 26 Hz modes, more than a first-order lead can follow "
              "(its corners end on the search limits, 810x loose at the peak), so that weight, which is not one of the "
              "paper's, is fitted with a higher order (k and corners then have no eq. 26 form).")
-    fig = bode_magnitude(
-        f, {"l_o, flight-condition grid": a["l_o"], "l_o, reduced design model vs full-order rig": a["l_o_reduction"]},
-        {"|w_o|, grid": a["w_abs"], "|w_o|, reduction": a["w_reduction_abs"], "1 (0 dB)": np.ones_like(f)},
-        number=figure_number,
-        caption=f"Multiplicative output uncertainty l_o(f) ({' and '.join(outs)} from the aileron commands) of the "
-                "eight Table 2 flight conditions around Mach 0.55, 110 psf, and of the reduced design model against "
-                "the full-order rig at that point, with the fitted weights |w_o|. The paper has no such "
-                "figure: this is the crosswind paper's eq. 25-27 method applied to this campaign (surrogate rig)",
-        paper_ref="", quantity="l_o, |w_o|",
-        alt=f"Two uncertainty curves over {f[0]:.2g}-{f[-1]:.3g} Hz with their dashed weights and the 0 dB line; "
-            f"l_o >= 1 for the grid in {bands_txt(a['bands_above_one'])} Hz and for the reduction in "
-            f"{bands_txt(a['bands_reduction_above_one'])} Hz.")
-
     etab = _reduction_error_table(a, meta, outs, table_number)
     tab = [tab] + ([etab] if etab is not None else [])
 
@@ -403,7 +461,7 @@ def _bound_report(bd, table_number, figure_number, f_band_hz=20.0):
         return {"campaign": "tdt2025", "case": f"Uncertainty bound | {', '.join(outs)}", "metric": metric,
                 "value": float(np.max(l_o[k])), "unit": "1", "published": np.nan}
     mt = pd.DataFrame([mrow("lo_max_below_20hz", a["l_o"]), mrow("lo_reduction_max_below_20hz", a["l_o_reduction"])])
-    return tab, fig, mt
+    return tab, mt
 
 
 def _reduction_error_table(a, meta, outs, table_number):

@@ -749,6 +749,27 @@ def _gathered(inputs, prefix):
     return out
 
 
+def figures(params, inputs, ctx):
+    """The report figures of one group that need no metrics (time histories, estimation, bound), rendered beside
+    the sensitivity runs so the report stage only formats; a JSON blob (:func:`~gustcli.stages.reporting.figures_blob`)."""
+    from gustcli.campaigns.tdt2025.report import build_figures
+    from gustcli.stages.reporting import figures_blob
+
+    figs = build_figures(params["group"], timeseries=_gathered(inputs, "timeseries"), bound=inputs.get("bound"),
+                         engage_s=params["engage_s"], ramp_s=params["ramp_s"])
+    return {"figures": figures_blob(figs)}
+
+
+def _rendered_figures(inputs):
+    """``{group: [Figure]}`` of the gathered ``figures`` input (one instance of the figures stage per group)."""
+    from gustcli.stages.reporting import load_figures
+
+    out = {}
+    for i, g in enumerate(inputs.get("figures", [])):
+        out.setdefault(g.row.get("group"), []).extend(load_figures(g.artefact, where=f"inputs.figures[{i}]"))
+    return out
+
+
 def report(params, inputs, ctx):
     """Paper-style report: Table 6 published vs reproduced, Boeing summary, time histories, EKF tracking."""
     from gustcli.campaigns.tdt2025.report import build_report
@@ -756,7 +777,7 @@ def report(params, inputs, ctx):
 
     parts = build_report(params, ctx.published, inputs["metrics"].frame, robustness=inputs["robustness"].frame,
                          sniffer=inputs["sniffer"].frame, actuators=inputs["actuators"].frame,
-                         modes=inputs["modes"].frame, timeseries=_gathered(inputs, "timeseries"),
+                         modes=inputs["modes"].frame, figures=_rendered_figures(inputs),
                          sniffer_model=inputs.get("sniffer_model"), bound=inputs.get("bound"),
                          sensitivity=[g.artefact.frame for g in _gathered(inputs, "sensitivity")],
                          gust_checks=inputs["gust_checks"].frame if "gust_checks" in inputs else None)
