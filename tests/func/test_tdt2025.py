@@ -66,6 +66,26 @@ def test_reduced_campaign_end_to_end(tdt_project, tmp_path):
     head = json.loads(_out(cache, result, "report", "headline").data)
     assert not head["failed_checks"]
 
+    # the figures stage rendered the figures that need no metrics; the page shows them in its order, numbered
+    # after the Boeing bar chart (Figure 1), the Table 6 bars between the estimation and the bound figures
+    import html as _html
+    import re
+
+    from gustcli.stages.reporting import load_figures
+
+    staged = {g: load_figures(_out(cache, result, f"figures[group={g}]", "figures"))
+              for g in ("boeing", "nasa", "estimation", "bound")}
+    assert [f.paper_ref for f in staged["boeing"] + staged["nasa"]] == ["Figs. 20-22", "Figs. 23-25", "Figs. 29-31",
+                                                                        "Figs. 32-34"]
+    assert [f.paper_ref for f in staged["estimation"]] == ["Figs. 16, 19", "Fig. 28"] and len(staged["bound"]) == 1
+    assert all(f.number == 0 and f.svg.startswith("<svg") for g in staged.values() for f in g)
+    page = [(int(n), _html.unescape(c).strip()) for n, c in
+            re.findall(r'<figcaption><span class="label">Figure (\d+)\.</span>([^<]*)<', html)]
+    order = staged["boeing"] + staged["nasa"] + staged["estimation"]
+    assert [n for n, _ in page] == list(range(1, len(order) + 4))
+    assert [c for _, c in page[1:-2]] == [f.caption for f in order]
+    assert page[-1][1] == staged["bound"][0].caption and "Table 6" not in page[0][1]
+
     # determinism: the rig and a synthesis re-run on a fresh cache give bit-identical artefacts
     cache2 = Cache(tmp_path / "cache2")
     for until, inst in (("acquire", "acquire[freq_hz=0.5]"), ("synth_boeing", "synth_boeing[design=1A]")):

@@ -149,6 +149,10 @@ STAGES = {
             Param("window_start_s", "float", 0.0, unit='s', doc="start of the averaging window (gust front at 0)"),
         ),
     ),
+    "crosswind.figures": StageSpec(
+        "gustcli.campaigns.crosswind.stages", "figures", ('figures',),
+        doc='Report Figures 1-12 (gust response, steady maps, model set and uncertainty, loop shapes, set-points, closed-loop gust run), which need no metrics, rendered beside the W_U sweep: a JSON list of figures.',
+    ),
     "crosswind.report": StageSpec(
         "gustcli.campaigns.crosswind.stages", "report", ('html', 'metrics', 'headline'),
         doc='Report page: Figs. 8, 10, 11, 12 counterparts, the bandwidth account and headline table.',

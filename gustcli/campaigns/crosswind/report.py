@@ -8,7 +8,7 @@ the long metrics table) out.  No file access; :mod:`gustcli.campaigns.crosswind.
 
 import numpy as np
 
-__all__ = ["build_report"]
+__all__ = ["build_figures", "build_report"]
 
 
 def _published_column(metrics, published):
@@ -20,7 +20,7 @@ def _published_column(metrics, published):
     return m
 
 
-def build_report(published, metrics, *, bound, loops, timeseries, setpoints, maps, sweep=None):
+def build_report(published, metrics, *, figures, bound):
     """Report pieces: Figs. 8a-c, 10, 11, 12 counterparts, Tables 1-3, notes.
 
     Parameters
@@ -29,26 +29,63 @@ def build_report(published, metrics, *, bound, loops, timeseries, setpoints, map
         The campaign's ``[published]`` table.
     metrics : pandas.DataFrame
         Long metrics of the evaluate stage (its ``published`` column is filled from ``published["headline"]``).
-    bound, loops : Arrays-like (indexable by name)
-        Arrays of the bound stage (``freq_hz``, ``sigma_max``, ``sigma_min``, ``l_o``, ``w_abs``, ``nominal``) merged
-        with those of the fidelity stage (``l_o_exact``, ``fr_error_max``), and
-        of the synthesize stage's loop shapes (``freq_hz``, ``S``, ``KS``, ``T``, ``S11``, ``S22``, inverse weights).
-    timeseries, setpoints, maps : pandas.DataFrame
-        Gust run, set-point table and steady maps of the simulate stage.
-    sweep : pandas.DataFrame, optional
-        Gust figures of the W_U-scale sweep (simulate stage); the rest of the sweep is in ``metrics``.
+    figures : list of Figure
+        Figures 1-12 of the ``crosswind.figures`` stage (:func:`build_figures`); Figures 13-14 need the metrics
+        and are drawn here.
+    bound : Arrays-like (indexable by name)
+        Arrays of the bound stage merged with those of the fidelity stage (for the notes).
 
     Returns
     -------
     dict
         ``tables``, ``figures``, ``notes``, ``failed`` (list of str) and ``metrics`` (with the published column).
     """
-    from gustcli.synth.hinf import weight_wo
-    from gustcli.report.figures import bar_summary, bode_magnitude, sigma_plot, time_history
+    from gustcli.report.figures import bar_summary
     from gustcli.report.model import Note
 
     metrics = _published_column(metrics, published)
     val = {(c, k): v for c, k, v in zip(metrics["case"], metrics["metric"], metrics["value"])}
+    bd = bound
+    figs = list(figures)
+    cats = ["lateral deviation", "lateral acceleration", "yaw rate"]
+    figs.append(bar_summary(cats, {"peak reduction [%]": [val[("gust", f"peak_{k}_reduction_pct")] for k in
+                                                          ("lateral_deviation", "lateral_acceleration", "yaw_rate")]},
+                            number=13, paper_ref="Fig. 12b,d,f", ylabel="peak reduction [%]",
+                            caption="Reduction of the gust peaks max|y_l|, max|a_l| and max|yaw rate| by closed-loop "
+                                    "AFC, 100 (1 - controlled/natural) (paper: 'significant', no value; Table 3)"))
+    figs.append(_sweep_figure(val, published))
+    tables = _tables(val, published) + [_sweep_table(val, published), _aw_table(val)]
+    notes = [Note(title, text) for title, text in _notes(val, bd, published)]
+    failed = []
+    if val[("model set", "n_models_kept_stable")] < val[("model set", "n_models_kept")]:
+        failed.append("controller destabilises at least one kept identified model")
+    if val[("model set", "w_o_parameter_at_limit")] != 0.0:
+        failed.append("a parameter of the fitted w_o ended on its search limit")
+    if val[("nominal", "robust_stability_max_wt_t")] >= 1.0:
+        failed.append("||W_T T|| >= 1: robust stability not guaranteed by the bound")
+    return {"tables": tables, "figures": figs, "notes": notes, "failed": failed, "metrics": metrics}
+
+
+def build_figures(*, bound, loops, timeseries, setpoints, maps):
+    """Figures 1-12 of the report (Figs. 5, 6, 8a-c, 10-12 counterparts): those that need no metrics.
+
+    Parameters
+    ----------
+    bound, loops : Arrays-like (indexable by name)
+        Arrays of the bound stage (``freq_hz``, ``sigma_max``, ``sigma_min``, ``l_o``, ``w_abs``, ``nominal``) merged
+        with those of the fidelity stage (``l_o_exact``, ``f_check_hz``), and
+        of the synthesize stage's loop shapes (``freq_hz``, ``S``, ``KS``, ``T``, ``S11``, ``S22``, inverse weights).
+    timeseries, setpoints, maps : pandas.DataFrame
+        Gust run, set-point table and steady maps of the simulate stage.
+
+    Returns
+    -------
+    list of Figure
+        Numbered 1-12.
+    """
+    from gustcli.synth.hinf import weight_wo
+    from gustcli.report.figures import bode_magnitude, sigma_plot, time_history
+
     bd, lp = bound, loops
     ts, sp = timeseries, setpoints
     f = np.asarray(bd["freq_hz"])
@@ -141,24 +178,7 @@ def build_report(published, metrics, *, bound, loops, timeseries, setpoints, map
                              ylabel="u*_a,des = u_a,des / u_inf [1]",
                              caption="Control input (desired normalised blowing velocities u*_a,des of the three actuators) "
                                      "through the gust; flat segments at zero are saturation (Table 3)"))
-    cats = ["lateral deviation", "lateral acceleration", "yaw rate"]
-    figs.append(bar_summary(cats, {"peak reduction [%]": [val[("gust", f"peak_{k}_reduction_pct")] for k in
-                                                          ("lateral_deviation", "lateral_acceleration", "yaw_rate")]},
-                            number=13, paper_ref="Fig. 12b,d,f", ylabel="peak reduction [%]",
-                            caption="Reduction of the gust peaks max|y_l|, max|a_l| and max|yaw rate| by closed-loop "
-                                    "AFC, 100 (1 - controlled/natural) (paper: 'significant', no value; Table 3)"))
-    figs.append(_sweep_figure(val, published))
-    tables = _tables(val, published) + [_sweep_table(val, published), _aw_table(val)]
-    notes = [Note(title, text) for title, text in _notes(val, bd, published)]
-    failed = []
-    if val[("model set", "n_models_kept_stable")] < val[("model set", "n_models_kept")]:
-        failed.append("controller destabilises at least one kept identified model")
-    if val[("model set", "w_o_parameter_at_limit")] != 0.0:
-        failed.append("a parameter of the fitted w_o ended on its search limit")
-    if val[("nominal", "robust_stability_max_wt_t")] >= 1.0:
-        failed.append("||W_T T|| >= 1: robust stability not guaranteed by the bound")
-    return {"tables": tables, "figures": figs, "notes": notes, "failed": failed, "metrics": metrics}
-
+    return figs
 
 def _panels(x, panels, *, number, caption, paper_ref, xlabel, markers=(), alt=""):
     """Stacked axes sharing x, several labelled lines per axes (natural dashed, controlled solid).

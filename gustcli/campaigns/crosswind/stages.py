@@ -775,16 +775,27 @@ def evaluate(params, inputs, ctx):
     return {"metrics": Table(frame, kind="metrics")}
 
 
+def figures(params, inputs, ctx):
+    """Report Figures 1-12 (they need no metrics), rendered beside the W_U sweep so the report stage only formats;
+    a JSON blob (:func:`~gustcli.stages.reporting.figures_blob`)."""
+    from gustcli.campaigns.crosswind.report import build_figures
+    from gustcli.stages import reporting
+
+    # the bound and its check against the rig's exact family are two stages (they run side by side), one figure
+    bound = {**inputs["bound"].arrays, **inputs["fidelity"].arrays}
+    figs = build_figures(bound=bound, loops=inputs["loops"], timeseries=inputs["timeseries"].frame,
+                         setpoints=inputs["setpoints"].frame, maps=inputs["maps"].frame)
+    return {"figures": reporting.figures_blob(figs)}
+
+
 def report(params, inputs, ctx):
     """Report page: headline table, Figs. 8a-c, 10, 11, 12 counterparts, notes."""
     from gustcli.campaigns.crosswind.report import build_report
     from gustcli.stages import reporting
 
-    # the bound and its check against the rig's exact family are two stages (they run side by side), one figure
     bound = {**inputs["bound"].arrays, **inputs["fidelity"].arrays}
-    parts = build_report(ctx.published, inputs["metrics"].frame, bound=bound, loops=inputs["loops"],
-                         timeseries=inputs["timeseries"].frame, setpoints=inputs["setpoints"].frame,
-                         maps=inputs["maps"].frame, sweep=inputs["sweep"].frame)
+    parts = build_report(ctx.published, inputs["metrics"].frame, bound=bound,
+                         figures=reporting.load_figures(inputs["figures"], where="inputs.figures"))
     headline = reporting.published_headline(ctx, parts["metrics"])
     model = reporting.campaign_model(ctx, headline=headline, tables=parts["tables"], figures=parts["figures"],
                                      notes=parts["notes"])
