@@ -277,9 +277,11 @@ def test_chain_split_runs_the_diagnostics_beside_the_headline_chain():
         assert index["evaluate"].inputs["wu_sweep"] == ("all", sweep, "sweep")
         assert "fidelity" in index["evaluate"].upstream and "fidelity" in index["report"].upstream
         assert "cover" in index["evaluate"].upstream
-        # the report's Figures 1-12 need no metrics: rendered beside the W_U sweep, not after evaluate
-        assert set(index["figures"].upstream) == {"simulate", "setpoints", "synthesize", "bound", "fidelity"}
-        assert set(index["report"].upstream) == {"evaluate", "figures", "bound", "fidelity"}
+        # the report's Figures 1-12 need no metrics: rendered beside the simulation and the W_U sweep, not after
+        # evaluate; the model-set figures do not wait for the simulation
+        assert set(index["figures_model"].upstream) == {"synthesize", "bound", "fidelity"}
+        assert set(index["figures_runs"].upstream) == {"simulate", "setpoints"}
+        assert set(index["report"].upstream) == {"evaluate", "figures_model", "figures_runs", "bound", "fidelity"}
 
 
 def test_wu_sweep_design_is_the_headline_synthesis_with_w_u_scaled(reduced_run):

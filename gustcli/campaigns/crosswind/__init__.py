@@ -151,7 +151,10 @@ STAGES = {
     ),
     "crosswind.figures": StageSpec(
         "gustcli.campaigns.crosswind.stages", "figures", ('figures',),
-        doc='Report Figures 1-12 (gust response, steady maps, model set and uncertainty, loop shapes, set-points, closed-loop gust run), which need no metrics, rendered beside the W_U sweep: a JSON list of figures.',
+        doc='Report Figures 1-12, which need no metrics, by group (runs: gust response, steady maps, set-points, closed-loop gust run; model: model set, uncertainty bound, loop shapes), rendered beside the simulation and the W_U sweep: a JSON list of figures.',
+        params=(
+            Param("group", "str", REQUIRED, choices=("runs", "model"), doc="Figures to render: runs (Figures 1, 2, 9-12, from simulate and setpoints) or model (Figures 3-8, from bound, fidelity and the loop shapes)."),
+        ),
     ),
     "crosswind.report": StageSpec(
         "gustcli.campaigns.crosswind.stages", "report", ('html', 'metrics', 'headline'),

@@ -8,7 +8,7 @@ the long metrics table) out.  No file access; :mod:`gustcli.campaigns.crosswind.
 
 import numpy as np
 
-__all__ = ["build_figures", "build_report"]
+__all__ = ["FIGURE_GROUPS", "build_figures", "build_report"]
 
 
 def _published_column(metrics, published):
@@ -30,8 +30,8 @@ def build_report(published, metrics, *, figures, bound):
     metrics : pandas.DataFrame
         Long metrics of the evaluate stage (its ``published`` column is filled from ``published["headline"]``).
     figures : list of Figure
-        Figures 1-12 of the ``crosswind.figures`` stage (:func:`build_figures`); Figures 13-14 need the metrics
-        and are drawn here.
+        Figures 1-12 of the ``crosswind.figures`` stage instances (:func:`build_figures`), in any order (they carry
+        their numbers); Figures 13-14 need the metrics and are drawn here.
     bound : Arrays-like (indexable by name)
         Arrays of the bound stage merged with those of the fidelity stage (for the notes).
 
@@ -46,7 +46,7 @@ def build_report(published, metrics, *, figures, bound):
     metrics = _published_column(metrics, published)
     val = {(c, k): v for c, k, v in zip(metrics["case"], metrics["metric"], metrics["value"])}
     bd = bound
-    figs = list(figures)
+    figs = sorted(figures, key=lambda fg: fg.number)
     cats = ["lateral deviation", "lateral acceleration", "yaw rate"]
     figs.append(bar_summary(cats, {"peak reduction [%]": [val[("gust", f"peak_{k}_reduction_pct")] for k in
                                                           ("lateral_deviation", "lateral_acceleration", "yaw_rate")]},
@@ -66,11 +66,19 @@ def build_report(published, metrics, *, figures, bound):
     return {"tables": tables, "figures": figs, "notes": notes, "failed": failed, "metrics": metrics}
 
 
-def build_figures(*, bound, loops, timeseries, setpoints, maps):
-    """Figures 1-12 of the report (Figs. 5, 6, 8a-c, 10-12 counterparts): those that need no metrics.
+#: Groups of the report figures that need no metrics (``crosswind.figures`` stage): ``runs`` (Figures 1, 2, 9-12:
+#: simulate and set-point artefacts) and ``model`` (Figures 3-8: model set, uncertainty bound, loop shapes).
+FIGURE_GROUPS = ("runs", "model")
+
+
+def build_figures(group, *, bound=None, loops=None, timeseries=None, setpoints=None, maps=None):
+    """Figures 1-12 of the report (Figs. 5, 6, 8a-c, 10-12 counterparts), those that need no metrics, by group.
 
     Parameters
     ----------
+    group : {"runs", "model"}
+        ``"runs"``: Figures 1, 2, 9-12 (needs ``timeseries``, ``setpoints``, ``maps``); ``"model"``: Figures 3-8
+        (needs ``bound``, ``loops``).
     bound, loops : Arrays-like (indexable by name)
         Arrays of the bound stage (``freq_hz``, ``sigma_max``, ``sigma_min``, ``l_o``, ``w_abs``, ``nominal``) merged
         with those of the fidelity stage (``l_o_exact``, ``f_check_hz``), and
@@ -81,15 +89,19 @@ def build_figures(*, bound, loops, timeseries, setpoints, maps):
     Returns
     -------
     list of Figure
-        Numbered 1-12.
+        With their page numbers (1-12).
     """
-    from gustcli.synth.hinf import weight_wo
-    from gustcli.report.figures import bode_magnitude, sigma_plot, time_history
+    if group == "runs":
+        return _run_figures(timeseries, setpoints, maps)
+    if group == "model":
+        return _model_figures(bound, loops)
+    raise ValueError(f"figure group {group!r}; expected one of {', '.join(FIGURE_GROUPS)}")
 
-    bd, lp = bound, loops
-    ts, sp = timeseries, setpoints
-    f = np.asarray(bd["freq_hz"])
-    nom = int(bd["nominal"])
+
+def _run_figures(ts, sp, mp):
+    """Figures 1, 2 (natural gust response, steady maps) and 9-12 (set-points, closed-loop gust run)."""
+    from gustcli.report.figures import time_history
+
     figs = []
     tsn = ts[ts["t_star"] <= 40.0]
     figs.append(time_history(tsn["t_star"].to_numpy(), {"c_D": tsn["cD_nat"], "c_S": tsn["cS_nat"],
@@ -101,7 +113,6 @@ def build_figures(*, bound, loops, timeseries, setpoints, maps):
                                      "fast, yaw moment overshooting; dotted lines: gust front (t* = 0) and onset of "
                                      "the cross-wind angle beta_w (t* = 3)",
                              markers=[(0.0, "gust front"), (3.0, "")]))
-    mp = maps
     figs.append(time_history(mp[mp["Re"] == 4e5]["cmu"].to_numpy(),
                              {f"{k} Re={R / 1e5:g}e5": mp[mp["Re"] == R][k].to_numpy() for R in (3e5, 4e5, 6e5)
                               for k in ("cD", "net_savings")},
@@ -109,6 +120,50 @@ def build_figures(*, bound, loops, timeseries, setpoints, maps):
                              ylabel="c_D [1], net savings dP/P0 [1]",
                              caption="Steady maps of the rig: drag coefficient and eq. 17 net power savings for "
                                      "symmetric blowing at beta_w = 0"))
+    b = sp["beta"].to_numpy()
+    figs.append(_panels(b, [
+        ("r1 / c_D,nat [1]", {"version 1 (y2 = 0)": (sp["r1_v1"] / sp["cD_nat"], "-"),
+                               "version 2 (y2 = k beta_w)": (sp["r1_v2"] / sp["cD_nat"], "-")}),
+        ("y2 [1]", {"version 1": (sp["y2_v1"], "-"), "version 2": (sp["y2_v2"], "-"),
+                    "natural flow": (sp["y2_nat"], "--")}),
+        ("net savings dP/P0 [1]", {"version 1": (sp["savings_v1"], "-"), "version 2": (sp["savings_v2"], "-")})],
+        number=9, paper_ref="Fig. 11", xlabel="Cross-wind angle beta_w [deg]",
+        caption="Steady set-points over the cross-wind angle: drag set-point r1 of largest net power savings "
+                "relative to the natural-flow c_D (top), the weighted side-force/yaw-moment output y2 (middle) and "
+                "the eq. 17 net power savings at that set-point (bottom); version 1 holds y2 = 0, version 2 holds "
+                "the natural-flow y2 = k beta_w"))
+    t = ts["t_star"].to_numpy()
+    nc = lambda k: {"natural": (ts[f"{k}_nat"], "--"), "controlled": (ts[k], "-")}
+    figs.append(_panels(t, [
+        ("beta_w [deg]", {"beta_w": (ts["beta"], "-")}),
+        ("y1 = c_D [1]", {"natural": (ts["y1_nat"], "--"), "controlled": (ts["y1"], "-"), "r1": (ts["r1"], ":")}),
+        ("y2 [1]", {"natural": (ts["y2_nat"], "--"), "controlled": (ts["y2"], "-"), "r2": (ts["r2"], ":")}),
+        ("c_S [1]", nc("cS")), ("c_N [1]", nc("cN"))],
+        number=10, paper_ref="Fig. 12a,c,e,g", xlabel="t* = t u_inf / L [1]", markers=[(0.0, "gust front")],
+        caption="Cross-wind gust at Re_L = 4e5, natural vs closed-loop AFC: cross-wind angle, drag output y1 with "
+                "its set-point r1 (Fig. 12a), weighted output y2 = w_cS c_S + w_cN c_N with r2 (Fig. 12c), side-force "
+                "(Fig. 12e) and yaw-moment (Fig. 12g) coefficients"))
+    figs.append(_panels(t, [("y_l [m]", nc("y_l")), ("a_l [m/s^2]", nc("a_l")), ("yaw rate [rad/s]", nc("r"))],
+        number=11, paper_ref="Fig. 12b,d,f", xlabel="t* = t u_inf / L [1]", markers=[(0.0, "gust front")],
+        caption="Lateral deviation y_l (Fig. 12b), lateral acceleration a_l (Fig. 12d) and yaw rate (Fig. 12f) "
+                "of the driver-vehicle model at tunnel scale, natural vs controlled"))
+    figs.append(time_history(t, {f"{lab} (u*_{n})": ts[f"u_{n}"] for n, lab in
+                                 (("r", "right, windward"), ("l", "left, leeward"), ("ul", "upper and lower"))},
+                             number=12, paper_ref="Fig. 12i", xlabel="t* = t u_inf / L [1]",
+                             ylabel="u*_a,des = u_a,des / u_inf [1]",
+                             caption="Control input (desired normalised blowing velocities u*_a,des of the three actuators) "
+                                     "through the gust; flat segments at zero are saturation (Table 3)"))
+    return figs
+
+
+def _model_figures(bd, lp):
+    """Figures 3-8: singular values of the model set, the uncertainty bound, the loop shapes S, KS, T."""
+    from gustcli.synth.hinf import weight_wo
+    from gustcli.report.figures import bode_magnitude, sigma_plot
+
+    f = np.asarray(bd["freq_hz"])
+    nom = int(bd["nominal"])
+    figs = []
     figs.append(sigma_plot(f, np.asarray(bd["sigma_max"]), nominal=nom, number=3, paper_ref="Fig. 8a",
                            caption="Largest singular value of every identified plant model G_p (actuators, "
                                    "4-state flow model, eq. 24 outputs) and of the nominal model G_n",
@@ -145,40 +200,8 @@ def build_figures(*, bound, loops, timeseries, setpoints, maps):
                                {"1/|w_T| = 1/|w_o|": lp["inv_wt"]}, number=8, paper_ref="Fig. 10c",
                                caption="Complementary sensitivity T with the inverse uncertainty bound 1/|w_o| used as W_T "
                                        "(eq. 34; the fitted w_o of Figure 5)", quantity="sigma(T)"))
-    b = sp["beta"].to_numpy()
-    figs.append(_panels(b, [
-        ("r1 / c_D,nat [1]", {"version 1 (y2 = 0)": (sp["r1_v1"] / sp["cD_nat"], "-"),
-                               "version 2 (y2 = k beta_w)": (sp["r1_v2"] / sp["cD_nat"], "-")}),
-        ("y2 [1]", {"version 1": (sp["y2_v1"], "-"), "version 2": (sp["y2_v2"], "-"),
-                    "natural flow": (sp["y2_nat"], "--")}),
-        ("net savings dP/P0 [1]", {"version 1": (sp["savings_v1"], "-"), "version 2": (sp["savings_v2"], "-")})],
-        number=9, paper_ref="Fig. 11", xlabel="Cross-wind angle beta_w [deg]",
-        caption="Steady set-points over the cross-wind angle: drag set-point r1 of largest net power savings "
-                "relative to the natural-flow c_D (top), the weighted side-force/yaw-moment output y2 (middle) and "
-                "the eq. 17 net power savings at that set-point (bottom); version 1 holds y2 = 0, version 2 holds "
-                "the natural-flow y2 = k beta_w"))
-    t = ts["t_star"].to_numpy()
-    nc = lambda k: {"natural": (ts[f"{k}_nat"], "--"), "controlled": (ts[k], "-")}
-    figs.append(_panels(t, [
-        ("beta_w [deg]", {"beta_w": (ts["beta"], "-")}),
-        ("y1 = c_D [1]", {"natural": (ts["y1_nat"], "--"), "controlled": (ts["y1"], "-"), "r1": (ts["r1"], ":")}),
-        ("y2 [1]", {"natural": (ts["y2_nat"], "--"), "controlled": (ts["y2"], "-"), "r2": (ts["r2"], ":")}),
-        ("c_S [1]", nc("cS")), ("c_N [1]", nc("cN"))],
-        number=10, paper_ref="Fig. 12a,c,e,g", xlabel="t* = t u_inf / L [1]", markers=[(0.0, "gust front")],
-        caption="Cross-wind gust at Re_L = 4e5, natural vs closed-loop AFC: cross-wind angle, drag output y1 with "
-                "its set-point r1 (Fig. 12a), weighted output y2 = w_cS c_S + w_cN c_N with r2 (Fig. 12c), side-force "
-                "(Fig. 12e) and yaw-moment (Fig. 12g) coefficients"))
-    figs.append(_panels(t, [("y_l [m]", nc("y_l")), ("a_l [m/s^2]", nc("a_l")), ("yaw rate [rad/s]", nc("r"))],
-        number=11, paper_ref="Fig. 12b,d,f", xlabel="t* = t u_inf / L [1]", markers=[(0.0, "gust front")],
-        caption="Lateral deviation y_l (Fig. 12b), lateral acceleration a_l (Fig. 12d) and yaw rate (Fig. 12f) "
-                "of the driver-vehicle model at tunnel scale, natural vs controlled"))
-    figs.append(time_history(t, {f"{lab} (u*_{n})": ts[f"u_{n}"] for n, lab in
-                                 (("r", "right, windward"), ("l", "left, leeward"), ("ul", "upper and lower"))},
-                             number=12, paper_ref="Fig. 12i", xlabel="t* = t u_inf / L [1]",
-                             ylabel="u*_a,des = u_a,des / u_inf [1]",
-                             caption="Control input (desired normalised blowing velocities u*_a,des of the three actuators) "
-                                     "through the gust; flat segments at zero are saturation (Table 3)"))
     return figs
+
 
 def _panels(x, panels, *, number, caption, paper_ref, xlabel, markers=(), alt=""):
     """Stacked axes sharing x, several labelled lines per axes (natural dashed, controlled solid).

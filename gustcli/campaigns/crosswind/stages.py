@@ -776,15 +776,16 @@ def evaluate(params, inputs, ctx):
 
 
 def figures(params, inputs, ctx):
-    """Report Figures 1-12 (they need no metrics), rendered beside the W_U sweep so the report stage only formats;
-    a JSON blob (:func:`~gustcli.stages.reporting.figures_blob`)."""
+    """Report Figures 1-12 of one group (they need no metrics), rendered beside the simulation and the W_U sweep so
+    the report stage only formats; a JSON blob (:func:`~gustcli.stages.reporting.figures_blob`)."""
     from gustcli.campaigns.crosswind.report import build_figures
     from gustcli.stages import reporting
 
     # the bound and its check against the rig's exact family are two stages (they run side by side), one figure
-    bound = {**inputs["bound"].arrays, **inputs["fidelity"].arrays}
-    figs = build_figures(bound=bound, loops=inputs["loops"], timeseries=inputs["timeseries"].frame,
-                         setpoints=inputs["setpoints"].frame, maps=inputs["maps"].frame)
+    bound = {**inputs["bound"].arrays, **inputs["fidelity"].arrays} if "bound" in inputs else None
+    frame = lambda k: inputs[k].frame if k in inputs else None  # noqa: E731
+    figs = build_figures(params["group"], bound=bound, loops=inputs.get("loops"), timeseries=frame("timeseries"),
+                         setpoints=frame("setpoints"), maps=frame("maps"))
     return {"figures": reporting.figures_blob(figs)}
 
 
@@ -794,8 +795,9 @@ def report(params, inputs, ctx):
     from gustcli.stages import reporting
 
     bound = {**inputs["bound"].arrays, **inputs["fidelity"].arrays}
-    parts = build_report(ctx.published, inputs["metrics"].frame, bound=bound,
-                         figures=reporting.load_figures(inputs["figures"], where="inputs.figures"))
+    figs = [f for k in sorted(inputs) if k.startswith("figures")
+            for f in reporting.load_figures(inputs[k], where=f"inputs.{k}")]
+    parts = build_report(ctx.published, inputs["metrics"].frame, bound=bound, figures=figs)
     headline = reporting.published_headline(ctx, parts["metrics"])
     model = reporting.campaign_model(ctx, headline=headline, tables=parts["tables"], figures=parts["figures"],
                                      notes=parts["notes"])
