@@ -66,3 +66,14 @@ def test_bad_blob_is_an_artefact_error_with_exit_code_2(data, words):
 def test_not_a_blob_is_an_artefact_error():
     with pytest.raises(ArtefactError, match="expected a JSON blob of figures, got dict"):
         load_figures({"data": "[]"})
+
+
+def test_report_adapters_load_the_gathered_figures_and_refuse_a_bad_blob():
+    from gustcli.campaigns.tdt2025.stages import _rendered_figures
+    from gustcli.stages.base import Gathered
+
+    good = Gathered({"group": "nasa"}, "figures[group=nasa]", figures_blob(FIGS))
+    assert _rendered_figures({"figures": [good]}) == {"nasa": FIGS}
+    bad = Gathered({"group": "boeing"}, "figures[group=boeing]", Blob(b'{"svg": "<svg/>"}', "json"))
+    with pytest.raises(ArtefactError, match=r"^inputs\.figures\[1\]: figures blob holds a dict"):
+        _rendered_figures({"figures": [good, bad]})
