@@ -149,6 +149,13 @@ STAGES = {
             Param("window_start_s", "float", 0.0, unit='s', doc="start of the averaging window (gust front at 0)"),
         ),
     ),
+    "crosswind.figures": StageSpec(
+        "gustcli.campaigns.crosswind.stages", "figures", ('figures',),
+        doc='Report Figures 1-12, which need no metrics, by group (runs: gust response, steady maps, set-points, closed-loop gust run; model: model set, uncertainty bound, loop shapes), rendered beside the simulation and the W_U sweep: a JSON list of figures.',
+        params=(
+            Param("group", "str", REQUIRED, choices=("runs", "model"), doc="Figures to render: runs (Figures 1, 2, 9-12, from simulate and setpoints) or model (Figures 3-8, from bound, fidelity and the loop shapes)."),
+        ),
+    ),
     "crosswind.report": StageSpec(
         "gustcli.campaigns.crosswind.stages", "report", ('html', 'metrics', 'headline'),
         doc='Report page: Figs. 8, 10, 11, 12 counterparts, the bandwidth account and headline table.',
