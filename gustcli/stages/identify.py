@@ -8,6 +8,7 @@ per run → outlier flags and nominal (:mod:`gustcli.ident.sets`) → a
 
 from pathlib import Path
 
+from ..artefacts import parquet_write_options
 from ..errors import InputError
 
 __all__ = ["identify_dataset", "identify", "identify_file", "sindy", "identify_sindy_file", "fit_lines",
@@ -363,7 +364,7 @@ def _rows_parquet_bytes(rows):
     pat = pat.replace_schema_metadata({b"gustcli.kind": b"table", b"gustcli.units": json.dumps({}).encode(),
                                        b"gustcli.meta": json.dumps({}).encode()})
     sink = io.BytesIO()
-    pq.write_table(pat, sink, compression="zstd")
+    pq.write_table(pat, sink, **parquet_write_options(pat.schema))  # the rule of every gustcli table
     return sink.getvalue()
 
 
