@@ -247,19 +247,21 @@ def parquet_write_options(schema):
     * BYTE_STREAM_SPLIT for float32/float64 columns (the 8 bytes of each value go to 8 streams: the sign, exponent
       and leading mantissa bytes of a signal vary slowly and compress, and a column constant over long blocks,
       such as the ``op_*`` operating point, shrinks to a few kB without a dictionary hash per value);
-    * zstd (its default level) on every column;
-    * no column statistics: nothing in gustcli reads them (no ``filters=``, no row-group metadata), every read
-      is whole-table.
+    * zstd at level -1 on every column (on these byte streams the same size as the default level 1, 102.59 against
+      102.55 MB, for ~15 % less write CPU; lz4 is as fast but 3 % larger, and zstd is the codec every Parquet
+      reader has);
+    * no column statistics: nothing in gustcli reads them (no ``filters=``, no row-group metadata, every read is
+      whole-table), and their min/max pass cost 0.17 s of the 0.56 s write of the signals below.
 
-    Measured on the crosswind ``acquire`` table (2.7 M rows x 12 columns: 7 float64 signals, a ``run`` label,
-    4 constant-per-run float64 ``op_*``), CPU s best of 3 on 2 loaded cores, write / read+to_pandas: the
-    former ``compression="zstd"`` with pyarrow's defaults (dictionary on every column, statistics) 128.8 MB,
-    0.91 s / 0.74 s; this rule 102.6 MB, 0.55 s / 0.25 s (with ``_read_parquet``'s options).  Uncompressed it
-    would be 237.7 MB for the same write time; lz4 105.5 MB, no faster within the noise.  A few-hundred-row
-    ``metrics`` or fit table is no larger than before (see ``benchmarks/bench_artefact_io.py``).  The bytes are a
-    function of the table alone (no timestamps in Parquet; the test_artefacts determinism tests), so equal
-    inputs give equal objects.
-    The options exist in pyarrow >= 14 (``use_byte_stream_split`` as a column list, floating types only).
+    Measured on the crosswind ``acquire`` tables (2.7 M rows x 12 columns: 7 float64 signals, a ``run`` label,
+    4 constant-per-run float64 ``op_*``; ``benchmarks/bench_artefact_io.py``, CPU s, best of 3 on 2 shared
+    cores): the former ``compression="zstd"`` with pyarrow's defaults (dictionary on every column, statistics)
+    128.8 MB; this rule 102.4 MB, serialise (check + from_pandas + write + SHA-256) 0.44-0.75x and load
+    (with ``_read_parquet``'s options) 0.46-0.54x the former's.  Uncompressed would be 237.7 MB.  The small
+    tables (metrics, fits, sweep results: 1-200 rows, a few kB, mostly schema metadata) are 7-20 % smaller and
+    as fast within the noise.  The bytes are a function of the table alone (no timestamps in Parquet; the
+    determinism tests of tests/unit/test_artefacts.py), so equal inputs give equal objects.  Every option
+    exists in pyarrow >= 14 (``use_byte_stream_split`` as a column list, floating types only).
     """
     import pyarrow as pa
 
@@ -271,8 +273,8 @@ def parquet_write_options(schema):
             dictionary.append(f.name)
         elif t.is_float32(f.type) or t.is_float64(f.type):
             split.append(f.name)
-    return {"compression": "zstd", "use_dictionary": dictionary, "use_byte_stream_split": split,
-            "write_statistics": False}
+    return {"compression": "zstd", "compression_level": -1, "use_dictionary": dictionary,
+            "use_byte_stream_split": split, "write_statistics": False}
 
 
 def serialize(artefact):

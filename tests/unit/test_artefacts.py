@@ -103,3 +103,34 @@ def test_read_timeseries_bom_and_size_limit(tmp_path):
         fh.truncate(3 << 30)  # sparse: no blocks are written
     with pytest.raises(InputError, match="GiB"):
         read_timeseries(big)
+
+
+def test_parquet_writer_rule_encodings_and_exact_roundtrip(tmp_path):
+    # the one writer rule (parquet_write_options): dictionary for strings only, BYTE_STREAM_SPLIT for floats,
+    # zstd, no statistics; values come back bit for bit (NaN, -0.0, inf, float32) with the same dtypes
+    import pyarrow.parquet as pq
+
+    from gustcli.stages.identify import _rows_parquet_bytes
+
+    n = 3000
+    x = np.random.default_rng(0).standard_normal(n)
+    x[:4] = [np.nan, -0.0, np.inf, -np.inf]
+    df = pd.DataFrame({"t": np.arange(n) * 1e-3, "x": x, "f32": x.astype(np.float32),
+                       "run": np.repeat(["a", "b", "c"], n // 3), "k": np.arange(n), "ok": np.ones(n, bool)})
+    write_artefact(Table(df, kind="timeseries"), tmp_path / "a.parquet")
+    col = {c.path_in_schema: c for c in (pq.ParquetFile(tmp_path / "a.parquet").metadata.row_group(0).column(i)
+                                         for i in range(6))}
+    for name in ("t", "x", "f32"):
+        assert "BYTE_STREAM_SPLIT" in col[name].encodings and "RLE_DICTIONARY" not in col[name].encodings, name
+    assert "RLE_DICTIONARY" in col["run"].encodings and "RLE_DICTIONARY" not in col["k"].encodings
+    assert all(c.compression == "ZSTD" and not c.is_stats_set for c in col.values())
+    back = deserialize(tmp_path / "a.parquet").frame
+    pd.testing.assert_frame_equal(back, df, check_exact=True)
+    assert back["x"].to_numpy().view(np.uint64).tolist() == x.view(np.uint64).tolist()  # -0.0 and NaN bits
+    back.loc[0, "x"] = 1.0  # the loaded frame is writable (no read-only Arrow buffers)
+    rows = [{"run": r, "order": 4, "fit": 90.5, "stable": True} for r in ("r0", "r1")]
+    (tmp_path / "f.parquet").write_bytes(_rows_parquet_bytes(rows))  # the identify fast path: the same rule
+    md = pq.ParquetFile(tmp_path / "f.parquet").metadata.row_group(0)
+    enc = {md.column(i).path_in_schema: md.column(i).encodings for i in range(4)}
+    assert "BYTE_STREAM_SPLIT" in enc["fit"] and "RLE_DICTIONARY" in enc["run"] and not md.column(2).is_stats_set
+    pd.testing.assert_frame_equal(deserialize(tmp_path / "f.parquet").frame, pd.DataFrame(rows), check_exact=True)
