@@ -247,18 +247,19 @@ def parquet_write_options(schema):
     * BYTE_STREAM_SPLIT for float32/float64 columns (the 8 bytes of each value go to 8 streams: the sign, exponent
       and leading mantissa bytes of a signal vary slowly and compress, and a column constant over long blocks,
       such as the ``op_*`` operating point, shrinks to a few kB without a dictionary hash per value);
-    * zstd at level -1 on every column (on these byte streams the same size as the default level 1, 102.59 against
-      102.55 MB, for ~15 % less write CPU; lz4 is as fast but 3 % larger, and zstd is the codec every Parquet
-      reader has);
+    * zstd at level -1 on every column (on a 2.7 M-row acquire table the same size as the default level 1,
+      102.59 against 102.55 MB, for ~15 % less write CPU; lz4 is as fast but 3 % larger, and zstd is the codec
+      every Parquet reader has);
     * no column statistics: nothing in gustcli reads them (no ``filters=``, no row-group metadata, every read is
-      whole-table), and their min/max pass cost 0.17 s of the 0.56 s write of the signals below.
+      whole-table), and their min/max pass cost 0.17 s of the 0.56 s write of that table's 7 signals.
 
-    Measured on the crosswind ``acquire`` tables (2.7 M rows x 12 columns: 7 float64 signals, a ``run`` label,
-    4 constant-per-run float64 ``op_*``; ``benchmarks/bench_artefact_io.py``, CPU s, best of 3 on 2 shared
-    cores): the former ``compression="zstd"`` with pyarrow's defaults (dictionary on every column, statistics)
-    128.8 MB; this rule 102.4 MB, serialise (check + from_pandas + write + SHA-256) 0.44-0.75x and load
-    (with ``_read_parquet``'s options) 0.46-0.54x the former's.  Uncompressed would be 237.7 MB.  The small
-    tables (metrics, fits, sweep results: 1-200 rows, a few kB, mostly schema metadata) are 7-20 % smaller and
+    Measured with ``benchmarks/bench_artefact_io.py`` (CPU s, best of 3, 2 shared cores at load 2.7) against
+    the former ``compression="zstd"`` with pyarrow's defaults (dictionary on every column, statistics), on the
+    crosswind ``acquire`` tables (12 columns: 7 float64 signals, a ``run`` label, 4 constant-per-run float64
+    ``op_*``): a 540 000-row instance 26.3 -> 20.3 MB, serialise (check + from_pandas + write + SHA-256)
+    0.24 -> 0.10 s, load 0.08 -> 0.055 s (median); a 2.7 M-row synthetic one 134 -> 112 MB, 1.08 -> 0.62 s,
+    0.63 -> 0.32 s.  Uncompressed would be 1.8x larger for no less write CPU.  The small tables (metrics,
+    fits, sweep results: 1-200 rows, a few kB, mostly schema metadata) are 2-20 % smaller and
     as fast within the noise.  The bytes are a function of the table alone (no timestamps in Parquet; the
     determinism tests of tests/unit/test_artefacts.py), so equal inputs give equal objects.  Every option
     exists in pyarrow >= 14 (``use_byte_stream_split`` as a column list, floating types only).
@@ -372,7 +373,7 @@ def _read_parquet(path):
     import pyarrow.parquet as pq
 
     try:
-        pat = pq.read_table(path, memory_map=True)
+        pat = pq.read_table(path)
     except (pa.ArrowException, OSError) as exc:
         raise ArtefactError(f"not a readable Parquet file ({_exc_text(exc)}); expected an intact Parquet file",
                             path=path) from exc
@@ -383,12 +384,11 @@ def _read_parquet(path):
         meta = json.loads(md.get(b"gustcli.meta", b"{}"))
     except ValueError as exc:  # (UnicodeDecodeError and JSONDecodeError are ValueErrors)
         raise ArtefactError(f"corrupt gustcli schema metadata ({exc}); expected JSON", path=path) from exc
-    # One pandas block per column (split_blocks) instead of consolidating the float columns into one 2-D block
-    # (a copy of them all), each Arrow column released once converted (self_destruct: ``pat`` is not used
-    # again); memory_map reads the file without copying it into a buffer first.  Same columns, dtypes and
-    # values (``run`` stays pandas' default string dtype); every consumer reads columns one by one.
-    frame = pat.to_pandas(split_blocks=True, self_destruct=True)
-    del pat
+    # Plain to_pandas: with the writer rule above the load is mostly decoding (crosswind acquire, 23 MB: 0.05 s);
+    # memory_map, split_blocks and self_destruct measured no faster within the noise (0.047-0.069 s, best of 7,
+    # load 3), and split_blocks can hand back read-only column blocks (zero-copy from Arrow), on which
+    # ``frame.loc[...] = v`` raises, where the consolidated frame is always writable.
+    frame = pat.to_pandas()
     _check_table(kind, frame, path)
     return Table(frame, kind=kind, units=units, meta=meta)
 
