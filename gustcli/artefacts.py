@@ -235,8 +235,47 @@ def _parquet_bytes(table):
     meta[b"gustcli.meta"] = json.dumps(table.meta or {}, sort_keys=True).encode()
     pat = pat.replace_schema_metadata(meta)
     sink = io.BytesIO()
-    pq.write_table(pat, sink, compression="zstd")
+    pq.write_table(pat, sink, **parquet_write_options(pat.schema))
     return sink.getvalue()
+
+
+def parquet_write_options(schema):
+    """``pyarrow.parquet.write_table`` keywords for a table of this schema: one rule for every table gustcli writes.
+
+    * dictionary encoding only for string, binary and dictionary columns (labels such as ``run``, ``case``,
+      ``metric`` repeat over long blocks, so their dictionary indices run-length encode to almost nothing);
+    * BYTE_STREAM_SPLIT for float32/float64 columns (the 8 bytes of each value go to 8 streams: the sign, exponent
+      and leading mantissa bytes of a signal vary slowly and compress, and a column constant over long blocks,
+      such as the ``op_*`` operating point, shrinks to a few kB without a dictionary hash per value);
+    * zstd at level -1 on every column (on a 2.7 M-row acquire table the same size as the default level 1,
+      102.59 against 102.55 MB, for ~15 % less write CPU; lz4 is as fast but 3 % larger, and zstd is the codec
+      every Parquet reader has);
+    * no column statistics: nothing in gustcli reads them (no ``filters=``, no row-group metadata, every read is
+      whole-table), and their min/max pass cost 0.17 s of the 0.56 s write of that table's 7 signals.
+
+    Measured with ``benchmarks/bench_artefact_io.py`` (CPU s, best of 3, 2 shared cores at load 2.7) against
+    the former ``compression="zstd"`` with pyarrow's defaults (dictionary on every column, statistics), on the
+    crosswind ``acquire`` tables (12 columns: 7 float64 signals, a ``run`` label, 4 constant-per-run float64
+    ``op_*``): a 540 000-row instance 26.3 -> 20.3 MB, serialise (check + from_pandas + write + SHA-256)
+    0.24 -> 0.10 s, load 0.08 -> 0.055 s (median); a 2.7 M-row synthetic one 134 -> 112 MB, 1.08 -> 0.62 s,
+    0.63 -> 0.32 s.  Uncompressed would be 1.8x larger for no less write CPU.  The small tables (metrics,
+    fits, sweep results: 1-200 rows, a few kB, mostly schema metadata) are 2-20 % smaller and
+    as fast within the noise.  The bytes are a function of the table alone (no timestamps in Parquet; the
+    determinism tests of tests/unit/test_artefacts.py), so equal inputs give equal objects.  Every option
+    exists in pyarrow >= 14 (``use_byte_stream_split`` as a column list, floating types only).
+    """
+    import pyarrow as pa
+
+    t = pa.types
+    dictionary, split = [], []
+    for f in schema:
+        if t.is_string(f.type) or t.is_large_string(f.type) or t.is_binary(f.type) or t.is_large_binary(f.type) \
+                or t.is_dictionary(f.type):
+            dictionary.append(f.name)
+        elif t.is_float32(f.type) or t.is_float64(f.type):
+            split.append(f.name)
+    return {"compression": "zstd", "compression_level": -1, "use_dictionary": dictionary,
+            "use_byte_stream_split": split, "write_statistics": False}
 
 
 def serialize(artefact):
@@ -345,6 +384,10 @@ def _read_parquet(path):
         meta = json.loads(md.get(b"gustcli.meta", b"{}"))
     except ValueError as exc:  # (UnicodeDecodeError and JSONDecodeError are ValueErrors)
         raise ArtefactError(f"corrupt gustcli schema metadata ({exc}); expected JSON", path=path) from exc
+    # Plain to_pandas: with the writer rule above the load is mostly decoding (crosswind acquire, 23 MB: 0.05 s);
+    # memory_map, split_blocks and self_destruct measured no faster within the noise (0.047-0.069 s, best of 7,
+    # load 3), and split_blocks can hand back read-only column blocks (zero-copy from Arrow), on which
+    # ``frame.loc[...] = v`` raises, where the consolidated frame is always writable.
     frame = pat.to_pandas()
     _check_table(kind, frame, path)
     return Table(frame, kind=kind, units=units, meta=meta)
