@@ -18,8 +18,6 @@ Run: ``python benchmarks/bench_artefact_io.py [--objects CACHE/objects] [--repea
 """
 
 import argparse
-import hashlib
-import io
 import os
 import sys
 import tempfile

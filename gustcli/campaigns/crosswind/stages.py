@@ -775,14 +775,19 @@ def evaluate(params, inputs, ctx):
     return {"metrics": Table(frame, kind="metrics")}
 
 
+def _bound_and_fidelity(inputs):
+    """The bound's arrays merged with its check against the rig's exact family (two stages that run side by side,
+    read together by one figure and by the notes); None without a bound input."""
+    return {**inputs["bound"].arrays, **inputs["fidelity"].arrays} if "bound" in inputs else None
+
+
 def figures(params, inputs, ctx):
     """Report Figures 1-12 of one group (they need no metrics), rendered beside the simulation and the W_U sweep so
     the report stage only formats; a JSON blob (:func:`~gustcli.stages.reporting.figures_blob`)."""
     from gustcli.campaigns.crosswind.report import build_figures
     from gustcli.stages import reporting
 
-    # the bound and its check against the rig's exact family are two stages (they run side by side), one figure
-    bound = {**inputs["bound"].arrays, **inputs["fidelity"].arrays} if "bound" in inputs else None
+    bound = _bound_and_fidelity(inputs)
     frame = lambda k: inputs[k].frame if k in inputs else None  # noqa: E731
     figs = build_figures(params["group"], bound=bound, loops=inputs.get("loops"), timeseries=frame("timeseries"),
                          setpoints=frame("setpoints"), maps=frame("maps"))
@@ -794,7 +799,7 @@ def report(params, inputs, ctx):
     from gustcli.campaigns.crosswind.report import build_report
     from gustcli.stages import reporting
 
-    bound = {**inputs["bound"].arrays, **inputs["fidelity"].arrays}
+    bound = _bound_and_fidelity(inputs)
     figs = [f for k in sorted(inputs) if k.startswith("figures")
             for f in reporting.load_figures(inputs[k], where=f"inputs.{k}")]
     parts = build_report(ctx.published, inputs["metrics"].frame, bound=bound, figures=figs)

@@ -408,7 +408,6 @@ def _bound_report(bd, table_number, f_band_hz=20.0):
     outs = [str(o) for o in a["outputs"]]
     red_f = float(meta.get("reduction_freq_hz", 0.5))
 
-    bands_txt = _bands_txt
     def row(label, l_o, per, num, den, bands):
         i = int(np.argmax(np.where(k, l_o, -np.inf)))
         try:
@@ -418,7 +417,7 @@ def _bound_report(bd, table_number, f_band_hz=20.0):
             wpar = [None, None, None]
         ratio = float(np.max(np.abs(np.polyval(num, 2j * np.pi * f) / np.polyval(den, 2j * np.pi * f))
                              / np.maximum(l_o, 1e-12 * l_o.max())))
-        return [label, float(l_o[i]), float(f[i]), bands_txt(bands),
+        return [label, float(l_o[i]), float(f[i]), _bands_txt(bands),
                 " / ".join(f"{float(np.max(p[k])):.3g}" for p in per)] + wpar + [ratio]
 
     rows = [row(f"Flight-condition grid: {len(a['conditions'])} Table 2 conditions, nominal {meta.get('nominal', '')}",
